@@ -4,3 +4,9 @@
 //! The physics modules never parse input or write files.
 
 pub mod scene;
+pub mod fluid;
+pub mod geometry;
+pub mod grid;
+pub mod models;
+pub mod particles;
+pub mod solver;

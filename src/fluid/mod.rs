@@ -1,0 +1,781 @@
+//! The fluid: volume-averaged incompressible Navier–Stokes on the staggered
+//! grid (method.md E1, E2), advanced by a projection (SIMPLE-family pressure
+//! correction) with the interphase drag implicit.
+//!
+//! Momentum of face `f` along axis `a` (per unit volume):
+//!
+//! ```text
+//! ρ (θf u − θf° u°)/Δt = −∂p/∂x_a − β (u − X̄) + Σ w np Vp ∂p/∂x_a|p /Ω + θf ρ g_a + C + V
+//! ```
+//!
+//! `β = Σ w np mp D'/Ω` and `β X̄ + Σ w np Vp ∇p|p/Ω` come from the parcels
+//! (`beta`, `src`), `D' = Dp/(1 + Δt Dp)` is the drag coefficient of the
+//! implicit parcel update E6, so that the momentum the fluid loses is exactly
+//! what the parcels gain. Convection `C` (first-order upwind, conservative)
+//! and viscosity `V` (conservative Laplacian, no-slip or free-slip at walls)
+//! are explicit, so the momentum operator is diagonal and the pressure
+//! correction `u = û − d ∇p'`, `d = 1/(ρθf/Δt + β)`, satisfies momentum
+//! exactly once continuity
+//!
+//! ```text
+//! Ω (θf − θf°)/Δt + Σ_faces A θf u = 0
+//! ```
+//!
+//! (whose `∂θf/∂t` comes from the parcels' motion) is solved for `p'` by
+//! Jacobi-preconditioned conjugate gradients.
+
+pub mod linalg;
+
+use crate::grid::Grid;
+use crate::scene::{Boundary, FluidSpec, Vec3, WallSlip};
+use linalg::{axpy, Reducer};
+use rayon::prelude::*;
+
+/// Smallest fluid fraction used in the fluid operators [-].
+pub const THETA_F_FLOOR: f64 = 0.05;
+
+/// Why the fluid step failed.
+#[derive(Debug, Clone, PartialEq)]
+pub enum FluidError {
+    PressureNotConverged { iterations: usize, residual: f64, tolerance: f64 },
+    NonFinite { what: &'static str, index: usize },
+}
+
+impl std::fmt::Display for FluidError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            FluidError::PressureNotConverged { iterations, residual, tolerance } => write!(
+                f,
+                "pressure solve did not converge: relative residual {residual:.3e} after {iterations} iterations (tolerance {tolerance:.1e})"
+            ),
+            FluidError::NonFinite { what, index } => write!(f, "non-finite {what} at index {index}"),
+        }
+    }
+}
+
+/// Fluid state and the work arrays of its step.
+#[derive(Debug, Clone)]
+pub struct Fluid {
+    pub rho: f64,
+    pub mu: f64,
+    pub slip: WallSlip,
+    pub bc: [[Boundary; 2]; 3],
+    /// Face velocities per axis [m/s] (interstitial).
+    pub u: [Vec<f64>; 3],
+    /// Cell pressure [Pa].
+    pub p: Vec<f64>,
+    /// Cell fluid fraction, now and at the previous step.
+    pub theta_f: Vec<f64>,
+    pub theta_f_old: Vec<f64>,
+    /// Face fluid fraction, now and at the previous step.
+    pub theta_ff: [Vec<f64>; 3],
+    pub theta_ff_old: [Vec<f64>; 3],
+    /// Implicit drag coefficient per face [kg/(m³ s)], set by the parcels.
+    pub beta: [Vec<f64>; 3],
+    /// Explicit parcel source per face [N/m³], set by the parcels.
+    pub src: [Vec<f64>; 3],
+    /// Pressure gradient at faces [Pa/m] (kept for the parcels).
+    pub grad_p: [Vec<f64>; 3],
+    uhat: [Vec<f64>; 3],
+    d: [Vec<f64>; 3],
+    kf: [Vec<f64>; 3],
+    rhs: Vec<f64>,
+    pp: Vec<f64>,
+    r: Vec<f64>,
+    z: Vec<f64>,
+    q: Vec<f64>,
+    s: Vec<f64>,
+    diag: Vec<f64>,
+    red: Reducer,
+    /// Iterations and final relative residual of the last pressure solve.
+    pub last_iterations: usize,
+    pub last_residual: f64,
+    /// Wall time of the last pressure solve [s].
+    pub pressure_seconds_last: f64,
+}
+
+/// Is face `i` (along its own axis, 0..=n) an unknown of the fluid solve?
+#[inline]
+pub fn face_is_unknown(bc: &[[Boundary; 2]; 3], axis: usize, i: usize, n: usize) -> bool {
+    if i > 0 && i < n {
+        return true;
+    }
+    let side = if i == 0 { 0 } else { 1 };
+    match bc[axis][side] {
+        Boundary::Periodic => i == 0,
+        Boundary::PressureOutlet { .. } => true,
+        Boundary::Wall | Boundary::VelocityInlet { .. } => false,
+    }
+}
+
+/// Copies face 0 onto its alias, face n, along periodic axis `a`.
+pub fn sync_periodic_faces(grid: &Grid, a: usize, field: &mut [f64]) {
+    let d = grid.face_dims(a);
+    let n = grid.n[a];
+    let (b, c) = ((a + 1) % 3, (a + 2) % 3);
+    for kc in 0..d[c] {
+        for kb in 0..d[b] {
+            let mut lo = [0; 3];
+            lo[b] = kb;
+            lo[c] = kc;
+            let mut hi = lo;
+            hi[a] = n;
+            field[grid.face(a, hi[0], hi[1], hi[2])] = field[grid.face(a, lo[0], lo[1], lo[2])];
+        }
+    }
+}
+
+impl Fluid {
+    pub fn new(grid: &Grid, spec: &FluidSpec, bc: [[Boundary; 2]; 3], gravity: Vec3) -> Self {
+        let nc = grid.ncells();
+        let faces = |v: f64| [vec![v; grid.nfaces(0)], vec![v; grid.nfaces(1)], vec![v; grid.nfaces(2)]];
+        let mut f = Fluid {
+            rho: spec.density,
+            mu: spec.viscosity,
+            slip: spec.wall_slip,
+            bc,
+            u: faces(0.0),
+            p: vec![0.0; nc],
+            theta_f: vec![1.0; nc],
+            theta_f_old: vec![1.0; nc],
+            theta_ff: faces(1.0),
+            theta_ff_old: faces(1.0),
+            beta: faces(0.0),
+            src: faces(0.0),
+            grad_p: faces(0.0),
+            uhat: faces(0.0),
+            d: faces(0.0),
+            kf: faces(0.0),
+            rhs: vec![0.0; nc],
+            pp: vec![0.0; nc],
+            r: vec![0.0; nc],
+            z: vec![0.0; nc],
+            q: vec![0.0; nc],
+            s: vec![0.0; nc],
+            diag: vec![0.0; nc],
+            red: Reducer::default(),
+            last_iterations: 0,
+            last_residual: 0.0,
+            pressure_seconds_last: 0.0,
+        };
+        for a in 0..3 {
+            for fi in 0..grid.nfaces(a) {
+                let ijk = grid.face_ijk(a, fi);
+                if face_is_unknown(&bc, a, ijk[a], grid.n[a]) {
+                    f.u[a][fi] = spec.initial_velocity[a];
+                }
+            }
+        }
+        f.apply_fixed_faces(grid);
+        f.sync_periodic(grid);
+        f.init_hydrostatic(grid, gravity);
+        f
+    }
+
+    /// Hydrostatic pressure of the fluid alone, referenced to the first
+    /// pressure outlet, or to a zero volume average in a closed domain.
+    fn init_hydrostatic(&mut self, grid: &Grid, g: Vec3) {
+        let rho = self.rho;
+        let mut reference: Option<(Vec3, f64)> = None;
+        'outer: for a in 0..3 {
+            for s in 0..2 {
+                if let Boundary::PressureOutlet { pressure } = self.bc[a][s] {
+                    let mut x = grid.origin;
+                    let hi = grid.max_corner();
+                    for b in 0..3 {
+                        x[b] = 0.5 * (grid.origin[b] + hi[b]);
+                    }
+                    x[a] = if s == 0 { grid.origin[a] } else { hi[a] };
+                    reference = Some((x, pressure));
+                    break 'outer;
+                }
+            }
+        }
+        let periodic_g = (0..3).any(|a| matches!(self.bc[a][0], Boundary::Periodic) && g[a] != 0.0);
+        for c in 0..grid.ncells() {
+            let x = grid.cell_centre(grid.cell_ijk(c));
+            let mut v = 0.0;
+            for a in 0..3 {
+                if !(matches!(self.bc[a][0], Boundary::Periodic) && periodic_g) {
+                    v += rho * g[a] * x[a];
+                }
+            }
+            self.p[c] = v;
+        }
+        match reference {
+            Some((x, p0)) => {
+                let v0: f64 = (0..3).map(|a| rho * g[a] * x[a]).sum();
+                self.p.iter_mut().for_each(|p| *p += p0 - v0);
+            }
+            None => {
+                let m = self.red.sum(&self.p) / grid.ncells() as f64;
+                self.p.iter_mut().for_each(|p| *p -= m);
+            }
+        }
+        self.update_pressure_gradient(grid);
+    }
+
+    /// Keeps face n equal to face 0 on periodic axes.
+    pub fn sync_periodic(&mut self, grid: &Grid) {
+        for a in 0..3 {
+            if matches!(self.bc[a][0], Boundary::Periodic) {
+                sync_periodic_faces(grid, a, &mut self.u[a]);
+                sync_periodic_faces(grid, a, &mut self.grad_p[a]);
+            }
+        }
+    }
+
+    /// Sets wall faces to zero and inlet faces to the prescribed flux.
+    fn apply_fixed_faces(&mut self, grid: &Grid) {
+        for a in 0..3 {
+            let n = grid.n[a];
+            for s in 0..2 {
+                let i = if s == 0 { 0 } else { n };
+                if face_is_unknown(&self.bc, a, i, n) || matches!(self.bc[a][s], Boundary::Periodic) {
+                    continue;
+                }
+                let sign = if s == 0 { 1.0 } else { -1.0 };
+                let vel = match self.bc[a][s] {
+                    Boundary::VelocityInlet { velocity } => sign * velocity,
+                    _ => 0.0,
+                };
+                let d = grid.face_dims(a);
+                let (b, c) = ((a + 1) % 3, (a + 2) % 3);
+                for kc in 0..d[c] {
+                    for kb in 0..d[b] {
+                        let mut ijk = [0; 3];
+                        ijk[a] = i;
+                        ijk[b] = kb;
+                        ijk[c] = kc;
+                        let f = grid.face(a, ijk[0], ijk[1], ijk[2]);
+                        // Superficial inlet velocity → interstitial.
+                        self.u[a][f] = vel / self.theta_ff[a][f].max(THETA_F_FLOOR);
+                    }
+                }
+            }
+        }
+    }
+
+    /// Cell on the high side of face `ijk` (along `a`) and on its low side,
+    /// with periodic wrap; `None` outside a non-periodic domain.
+    #[inline]
+    fn face_cells(&self, grid: &Grid, a: usize, ijk: [usize; 3]) -> (Option<usize>, Option<usize>) {
+        let n = grid.n[a];
+        let periodic = matches!(self.bc[a][0], Boundary::Periodic);
+        let hi = if ijk[a] < n {
+            Some(ijk)
+        } else if periodic {
+            let mut t = ijk;
+            t[a] = 0;
+            Some(t)
+        } else {
+            None
+        };
+        let lo = if ijk[a] > 0 {
+            let mut t = ijk;
+            t[a] -= 1;
+            Some(t)
+        } else if periodic {
+            let mut t = ijk;
+            t[a] = n - 1;
+            Some(t)
+        } else {
+            None
+        };
+        (lo.map(|t| grid.cell(t[0], t[1], t[2])), hi.map(|t| grid.cell(t[0], t[1], t[2])))
+    }
+
+    /// Pressure at the boundary face if it is an outlet.
+    #[inline]
+    fn outlet_pressure(&self, a: usize, side: usize) -> Option<f64> {
+        match self.bc[a][side] {
+            Boundary::PressureOutlet { pressure } => Some(pressure),
+            _ => None,
+        }
+    }
+
+    /// ∂p/∂x_a at every face (0 on fixed faces).
+    pub fn update_pressure_gradient(&mut self, grid: &Grid) {
+        for a in 0..3 {
+            let n = grid.n[a];
+            let h = grid.h[a];
+            let bc = self.bc;
+            let mut gp = std::mem::take(&mut self.grad_p[a]);
+            let p = &self.p;
+            let this = &*self;
+            gp.par_iter_mut().enumerate().for_each(|(f, g)| {
+                let ijk = grid.face_ijk(a, f);
+                *g = 0.0;
+                if !face_is_unknown(&bc, a, ijk[a], n) && !matches!(bc[a][0], Boundary::Periodic) {
+                    return;
+                }
+                match this.face_cells(grid, a, ijk) {
+                    (Some(lo), Some(hi)) => *g = (p[hi] - p[lo]) / h,
+                    (None, Some(hi)) => {
+                        if let Some(pb) = this.outlet_pressure(a, 0) {
+                            *g = (p[hi] - pb) / (0.5 * h);
+                        }
+                    }
+                    (Some(lo), None) => {
+                        if let Some(pb) = this.outlet_pressure(a, 1) {
+                            *g = (pb - p[lo]) / (0.5 * h);
+                        }
+                    }
+                    (None, None) => {}
+                }
+            });
+            self.grad_p[a] = gp;
+        }
+    }
+
+    /// Explicit convection + viscosity of face `f` along `a` [N/m³].
+    fn explicit_terms(&self, grid: &Grid, a: usize, ijk: [usize; 3]) -> f64 {
+        let rho = self.rho;
+        let mu = self.mu;
+        let u = &self.u[a];
+        let ua = |t: [usize; 3]| u[grid.face(a, t[0], t[1], t[2])];
+        let f = grid.face(a, ijk[0], ijk[1], ijk[2]);
+        let u0 = u[f];
+        let mut e = 0.0;
+        // Along the face's own axis: fluxes at the cell centres on either side.
+        {
+            let n = grid.n[a];
+            let h = grid.h[a];
+            let periodic = matches!(self.bc[a][0], Boundary::Periodic);
+            let (clo, chi) = self.face_cells(grid, a, ijk);
+            let mut up = ijk;
+            up[a] += 1;
+            let mut dn = ijk;
+            let have_dn = if ijk[a] > 0 {
+                dn[a] -= 1;
+                true
+            } else if periodic {
+                dn[a] = n - 1;
+                true
+            } else {
+                false
+            };
+            if up[a] > n {
+                return 0.0;
+            }
+            let u_up = ua(up);
+            if let (Some(chi), true) = (chi, have_dn) {
+                let clo = clo.unwrap();
+                let u_dn = ua(dn);
+                let th_hi = self.theta_f[chi].max(THETA_F_FLOOR);
+                let th_lo = self.theta_f[clo].max(THETA_F_FLOOR);
+                let f_hi = rho * th_hi * 0.5 * (u0 + u_up);
+                let f_lo = rho * th_lo * 0.5 * (u_dn + u0);
+                let c_hi = if f_hi > 0.0 { f_hi * u0 } else { f_hi * u_up };
+                let c_lo = if f_lo > 0.0 { f_lo * u_dn } else { f_lo * u0 };
+                e -= (c_hi - c_lo) / h;
+                e += mu * (th_hi * (u_up - u0) - th_lo * (u0 - u_dn)) / (h * h);
+            } else {
+                return 0.0;
+            }
+        }
+        // Across the other two axes: fluxes through the edges of the control volume.
+        for b in [(a + 1) % 3, (a + 2) % 3] {
+            let nb = grid.n[b];
+            let h = grid.h[b];
+            let periodic_b = matches!(self.bc[b][0], Boundary::Periodic);
+            let th0 = self.theta_ff[a][f].max(THETA_F_FLOOR);
+            // Low-a and high-a cells of this a-face, along a (for the b-face velocities).
+            let n_a = grid.n[a];
+            let a_lo = if ijk[a] > 0 { ijk[a] - 1 } else { n_a - 1 };
+            let a_hi = if ijk[a] < n_a { ijk[a] } else { 0 };
+            for (sgn, side) in [(1.0f64, 1usize), (-1.0, 0)] {
+                // Neighbour a-face across the edge, and the b-face index of the edge.
+                let (nbr, edge_b): (Option<[usize; 3]>, usize) = if side == 1 {
+                    let mut t = ijk;
+                    if ijk[b] + 1 < nb {
+                        t[b] += 1;
+                        (Some(t), ijk[b] + 1)
+                    } else if periodic_b {
+                        t[b] = 0;
+                        (Some(t), nb)
+                    } else {
+                        (None, nb)
+                    }
+                } else {
+                    let mut t = ijk;
+                    if ijk[b] > 0 {
+                        t[b] -= 1;
+                        (Some(t), ijk[b])
+                    } else if periodic_b {
+                        t[b] = nb - 1;
+                        (Some(t), 0)
+                    } else {
+                        (None, 0)
+                    }
+                };
+                // Edge velocity along b: mean of the two b-faces at the edge.
+                let mut t1 = ijk;
+                t1[a] = a_lo;
+                t1[b] = edge_b;
+                let mut t2 = ijk;
+                t2[a] = a_hi;
+                t2[b] = edge_b;
+                let vb = 0.5 * (self.u[b][grid.face(b, t1[0], t1[1], t1[2])] + self.u[b][grid.face(b, t2[0], t2[1], t2[2])]);
+                match nbr {
+                    Some(t) => {
+                        let fn_ = grid.face(a, t[0], t[1], t[2]);
+                        let un = u[fn_];
+                        let th = 0.5 * (th0 + self.theta_ff[a][fn_].max(THETA_F_FLOOR));
+                        let flux = rho * th * vb;
+                        // Outward flux through this edge (sgn = +1 high side).
+                        let adv = if sgn * flux > 0.0 { flux * u0 } else { flux * un };
+                        e -= sgn * adv / h;
+                        e += mu * th * (un - u0) / (h * h);
+                    }
+                    None => {
+                        // Domain boundary across b.
+                        match self.bc[b][side] {
+                            Boundary::Wall | Boundary::VelocityInlet { .. } => {
+                                if self.slip == WallSlip::NoSlip {
+                                    e += mu * th0 * (0.0 - u0) / (0.5 * h * h);
+                                }
+                                // Inlet: the inflow carries no tangential momentum.
+                                if matches!(self.bc[b][side], Boundary::VelocityInlet { .. }) {
+                                    let flux = rho * th0 * vb;
+                                    if sgn * flux > 0.0 {
+                                        e -= sgn * flux * u0 / h;
+                                    }
+                                }
+                            }
+                            Boundary::PressureOutlet { .. } => {
+                                let flux = rho * th0 * vb;
+                                // Zero gradient: outflow carries u0, inflow carries none.
+                                if sgn * flux > 0.0 {
+                                    e -= sgn * flux * u0 / h;
+                                }
+                            }
+                            Boundary::Periodic => {}
+                        }
+                    }
+                }
+                let _ = nb;
+            }
+        }
+        e
+    }
+
+    /// One fluid step: momentum predictor with implicit drag, pressure
+    /// correction, velocity correction. `theta_*` and `beta`/`src` must
+    /// have been set for this step.
+    pub fn step(
+        &mut self,
+        grid: &Grid,
+        dt: f64,
+        gravity: Vec3,
+        cell_open: &[f64],
+        face_open: &[Vec<f64>; 3],
+        tol: f64,
+        max_iter: usize,
+    ) -> Result<(), FluidError> {
+        let rho = self.rho;
+        // Predictor.
+        for a in 0..3 {
+            let n = grid.n[a];
+            let mut uhat = std::mem::take(&mut self.uhat[a]);
+            let mut d = std::mem::take(&mut self.d[a]);
+            let this = &*self;
+            uhat.par_iter_mut().zip(d.par_iter_mut()).enumerate().for_each(|(f, (uh, dd))| {
+                let ijk = grid.face_ijk(a, f);
+                if !face_is_unknown(&this.bc, a, ijk[a], n) {
+                    *uh = this.u[a][f];
+                    *dd = 0.0;
+                    return;
+                }
+                let th = this.theta_ff[a][f].max(THETA_F_FLOOR);
+                let th_old = this.theta_ff_old[a][f].max(THETA_F_FLOOR);
+                let e = this.explicit_terms(grid, a, ijk);
+                let rhs = rho * th_old * this.u[a][f] / dt + e + th * rho * gravity[a] + this.src[a][f]
+                    - this.grad_p[a][f];
+                let diag = rho * th / dt + this.beta[a][f];
+                *uh = rhs / diag;
+                *dd = 1.0 / diag;
+            });
+            self.uhat[a] = uhat;
+            self.d[a] = d;
+        }
+        // Pressure-correction coefficients K = A θf d / h (2/h at an outlet face).
+        let vol = grid.cell_volume();
+        for a in 0..3 {
+            let area = vol / grid.h[a];
+            let h = grid.h[a];
+            let n = grid.n[a];
+            let mut kf = std::mem::take(&mut self.kf[a]);
+            let this = &*self;
+            kf.par_iter_mut().enumerate().for_each(|(f, k)| {
+                let ijk = grid.face_ijk(a, f);
+                let boundary = ijk[a] == 0 || ijk[a] == n;
+                let dist = if boundary && !matches!(this.bc[a][0], Boundary::Periodic) { 0.5 * h } else { h };
+                *k = area * face_open[a][f] * this.theta_ff[a][f].max(THETA_F_FLOOR) * this.d[a][f] / dist;
+            });
+            self.kf[a] = kf;
+        }
+        // Right-hand side: −(net outflow of û + Ω ∂θf/∂t).
+        {
+            let mut rhs = std::mem::take(&mut self.rhs);
+            let this = &*self;
+            rhs.par_iter_mut().enumerate().for_each(|(c, r)| {
+                let ijk = grid.cell_ijk(c);
+                let mut out = 0.0;
+                for a in 0..3 {
+                    let area = vol / grid.h[a];
+                    let mut hi = ijk;
+                    hi[a] += 1;
+                    if hi[a] == grid.n[a] && matches!(this.bc[a][0], Boundary::Periodic) {
+                        hi[a] = 0;
+                    }
+                    let f_lo = grid.face(a, ijk[0], ijk[1], ijk[2]);
+                    let f_hi = grid.face(a, hi[0], hi[1], hi[2]);
+                    let flux = |f: usize| area * face_open[a][f] * this.theta_ff[a][f].max(THETA_F_FLOOR) * this.uhat[a][f];
+                    out += flux(f_hi) - flux(f_lo);
+                }
+                let dtheta = (this.theta_f[c] - this.theta_f_old[c]) * vol * cell_open[c] / dt;
+                *r = -(out + dtheta);
+            });
+            self.rhs = rhs;
+        }
+        let has_dirichlet = (0..3).any(|a| (0..2).any(|s| matches!(self.bc[a][s], Boundary::PressureOutlet { .. })));
+        if !has_dirichlet {
+            let m = self.red.sum(&self.rhs) / grid.ncells() as f64;
+            self.rhs.iter_mut().for_each(|r| *r -= m);
+        }
+        let t0 = std::time::Instant::now();
+        let solved = self.solve_pressure(grid, tol, max_iter, has_dirichlet);
+        self.pressure_seconds_last = t0.elapsed().as_secs_f64();
+        solved?;
+        // Correct pressure and velocity.
+        let pp = &self.pp;
+        self.p.par_iter_mut().zip(pp.par_iter()).for_each(|(p, q)| *p += q);
+        for a in 0..3 {
+            let n = grid.n[a];
+            let h = grid.h[a];
+            let this_bc = self.bc;
+            let uhat = &self.uhat[a];
+            let d = &self.d[a];
+            let periodic = matches!(this_bc[a][0], Boundary::Periodic);
+            let mut u = std::mem::take(&mut self.u[a]);
+            let this = &*self;
+            u.par_iter_mut().enumerate().for_each(|(f, uf)| {
+                let ijk = grid.face_ijk(a, f);
+                if !face_is_unknown(&this_bc, a, ijk[a], n) {
+                    return;
+                }
+                let (lo, hi) = this.face_cells(grid, a, ijk);
+                let g = match (lo, hi) {
+                    (Some(lo), Some(hi)) => (pp[hi] - pp[lo]) / h,
+                    (None, Some(hi)) => pp[hi] / (0.5 * h),
+                    (Some(lo), None) => -pp[lo] / (0.5 * h),
+                    (None, None) => 0.0,
+                };
+                let _ = periodic;
+                *uf = uhat[f] - d[f] * g;
+            });
+            self.u[a] = u;
+        }
+        self.apply_fixed_faces(grid);
+        self.sync_periodic(grid);
+        self.update_pressure_gradient(grid);
+        for a in 0..3 {
+            if let Some(i) = self.u[a].iter().position(|v| !v.is_finite()) {
+                return Err(FluidError::NonFinite { what: "fluid velocity", index: i });
+            }
+        }
+        Ok(())
+    }
+
+    /// y = L x, L the pressure-correction operator Σ K (x_c − x_nb).
+    fn apply_operator(&self, grid: &Grid, x: &[f64], y: &mut [f64]) {
+        let kf = &self.kf;
+        let bc = self.bc;
+        y.par_iter_mut().enumerate().for_each(|(c, yc)| {
+            let ijk = grid.cell_ijk(c);
+            let xc = x[c];
+            let mut acc = 0.0;
+            for a in 0..3 {
+                let n = grid.n[a];
+                let periodic = matches!(bc[a][0], Boundary::Periodic);
+                let mut hi = ijk;
+                hi[a] += 1;
+                let f_lo = grid.face(a, ijk[0], ijk[1], ijk[2]);
+                let f_hi = grid.face(a, hi[0], hi[1], hi[2]);
+                // Low face.
+                if ijk[a] > 0 {
+                    let mut t = ijk;
+                    t[a] -= 1;
+                    acc += kf[a][f_lo] * (xc - x[grid.cell(t[0], t[1], t[2])]);
+                } else if periodic {
+                    let mut t = ijk;
+                    t[a] = n - 1;
+                    acc += kf[a][f_lo] * (xc - x[grid.cell(t[0], t[1], t[2])]);
+                } else if matches!(bc[a][0], Boundary::PressureOutlet { .. }) {
+                    acc += kf[a][f_lo] * xc;
+                }
+                // High face.
+                if ijk[a] + 1 < n {
+                    let mut t = ijk;
+                    t[a] += 1;
+                    acc += kf[a][f_hi] * (xc - x[grid.cell(t[0], t[1], t[2])]);
+                } else if periodic {
+                    let mut t = ijk;
+                    t[a] = 0;
+                    // Face n is the alias of face 0 on a periodic axis.
+                    let f0 = grid.face(a, t[0], t[1], t[2]);
+                    acc += kf[a][f0] * (xc - x[grid.cell(t[0], t[1], t[2])]);
+                } else if matches!(bc[a][1], Boundary::PressureOutlet { .. }) {
+                    acc += kf[a][f_hi] * xc;
+                }
+            }
+            *yc = acc;
+        });
+    }
+
+    fn solve_pressure(&mut self, grid: &Grid, tol: f64, max_iter: usize, dirichlet: bool) -> Result<(), FluidError> {
+        // Jacobi preconditioner: the diagonal of L.
+        let ones_like = {
+            let mut diag = std::mem::take(&mut self.diag);
+            let kf = &self.kf;
+            let bc = self.bc;
+            diag.par_iter_mut().enumerate().for_each(|(c, dg)| {
+                let ijk = grid.cell_ijk(c);
+                let mut s = 0.0;
+                for a in 0..3 {
+                    let n = grid.n[a];
+                    let periodic = matches!(bc[a][0], Boundary::Periodic);
+                    let mut hi = ijk;
+                    hi[a] += 1;
+                    let f_lo = grid.face(a, ijk[0], ijk[1], ijk[2]);
+                    let mut f_hi = grid.face(a, hi[0], hi[1], hi[2]);
+                    if periodic && ijk[a] + 1 == n {
+                        let mut t = ijk;
+                        t[a] = 0;
+                        f_hi = grid.face(a, t[0], t[1], t[2]);
+                    }
+                    let lo_ok = ijk[a] > 0 || periodic || matches!(bc[a][0], Boundary::PressureOutlet { .. });
+                    let hi_ok = ijk[a] + 1 < n || periodic || matches!(bc[a][1], Boundary::PressureOutlet { .. });
+                    if lo_ok {
+                        s += kf[a][f_lo];
+                    }
+                    if hi_ok {
+                        s += kf[a][f_hi];
+                    }
+                }
+                *dg = if s > 0.0 { s } else { 1.0 };
+            });
+            diag
+        };
+        self.diag = ones_like;
+        let bnorm = self.red.dot(&self.rhs, &self.rhs).sqrt();
+        self.pp.iter_mut().for_each(|v| *v = 0.0);
+        self.last_iterations = 0;
+        self.last_residual = 0.0;
+        if bnorm == 0.0 || !bnorm.is_finite() {
+            if !bnorm.is_finite() {
+                return Err(FluidError::NonFinite { what: "pressure right-hand side", index: 0 });
+            }
+            return Ok(());
+        }
+        let mut r = std::mem::take(&mut self.r);
+        let mut z = std::mem::take(&mut self.z);
+        let mut q = std::mem::take(&mut self.q);
+        let mut s = std::mem::take(&mut self.s);
+        let mut x = std::mem::take(&mut self.pp);
+        r.copy_from_slice(&self.rhs);
+        z.par_iter_mut().zip(r.par_iter()).zip(self.diag.par_iter()).for_each(|((z, r), d)| *z = r / d);
+        s.copy_from_slice(&z);
+        let mut rz = self.red.dot(&r, &z);
+        let mut result = Err(FluidError::PressureNotConverged { iterations: max_iter, residual: 1.0, tolerance: tol });
+        for it in 1..=max_iter {
+            self.apply_operator(grid, &s, &mut q);
+            let sq = self.red.dot(&s, &q);
+            if sq <= 0.0 {
+                let res = self.red.dot(&r, &r).sqrt() / bnorm;
+                result = if res <= tol.sqrt() {
+                    Ok(())
+                } else {
+                    Err(FluidError::PressureNotConverged { iterations: it, residual: res, tolerance: tol })
+                };
+                self.last_iterations = it;
+                self.last_residual = res;
+                break;
+            }
+            let alpha = rz / sq;
+            axpy(alpha, &s, &mut x);
+            axpy(-alpha, &q, &mut r);
+            let res = self.red.dot(&r, &r).sqrt() / bnorm;
+            self.last_iterations = it;
+            self.last_residual = res;
+            if res <= tol {
+                result = Ok(());
+                break;
+            }
+            if it == max_iter {
+                result = Err(FluidError::PressureNotConverged { iterations: it, residual: res, tolerance: tol });
+                break;
+            }
+            z.par_iter_mut().zip(r.par_iter()).zip(self.diag.par_iter()).for_each(|((z, r), d)| *z = r / d);
+            let rz_new = self.red.dot(&r, &z);
+            let beta = rz_new / rz;
+            rz = rz_new;
+            s.par_iter_mut().zip(z.par_iter()).for_each(|(s, z)| *s = z + beta * *s);
+        }
+        if !dirichlet {
+            let m = self.red.sum(&x) / grid.ncells() as f64;
+            x.iter_mut().for_each(|v| *v -= m);
+        }
+        self.r = r;
+        self.z = z;
+        self.q = q;
+        self.s = s;
+        self.pp = x;
+        result
+    }
+
+    /// Largest |u_a| / h_a over all faces [1/s].
+    pub fn max_rate(&self, grid: &Grid) -> f64 {
+        let mut m: f64 = 0.0;
+        for a in 0..3 {
+            let ma = self.u[a].par_iter().map(|v| v.abs()).reduce(|| 0.0, f64::max);
+            m = m.max(ma / grid.h[a]);
+        }
+        m
+    }
+
+    /// Velocity at the cell centre (mean of the two faces per axis).
+    pub fn cell_velocity(&self, grid: &Grid, out: &mut [Vec3]) {
+        out.par_iter_mut().enumerate().for_each(|(c, v)| {
+            let ijk = grid.cell_ijk(c);
+            for a in 0..3 {
+                let mut hi = ijk;
+                hi[a] += 1;
+                v[a] = 0.5
+                    * (self.u[a][grid.face(a, ijk[0], ijk[1], ijk[2])] + self.u[a][grid.face(a, hi[0], hi[1], hi[2])]);
+            }
+        });
+    }
+
+    /// Total fluid momentum Σ ρ θf u Ω per axis [kg m/s] over unknown faces
+    /// (face n of a periodic axis is an alias and not counted).
+    pub fn momentum(&self, grid: &Grid) -> Vec3 {
+        let vol = grid.cell_volume();
+        let mut m = [0.0; 3];
+        for a in 0..3 {
+            let n = grid.n[a];
+            let periodic = matches!(self.bc[a][0], Boundary::Periodic);
+            let mut s = 0.0;
+            for f in 0..grid.nfaces(a) {
+                let i = grid.face_ijk(a, f)[a];
+                if periodic && i == n {
+                    continue;
+                }
+                s += self.rho * self.theta_ff[a][f].max(THETA_F_FLOOR) * self.u[a][f] * vol;
+            }
+            m[a] = s;
+        }
+        m
+    }
+}

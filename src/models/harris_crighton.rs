@@ -1,0 +1,74 @@
+//! Interparticle normal stress, Harris & Crighton form (method.md E12):
+//! `τp = Ps θp^β / max(θcp − θp, ε (1 − θp))` [Pa].
+
+use crate::scene::StressSpec;
+
+/// Particle normal stress τp [Pa] at solids fraction `theta_p`.
+#[inline]
+pub fn stress(s: &StressSpec, theta_p: f64) -> f64 {
+    let tp = theta_p.clamp(0.0, 1.0 - 1e-12);
+    s.ps * tp.powf(s.beta) / (s.theta_cp - tp).max(s.epsilon * (1.0 - tp))
+}
+
+/// dτp/dθp [Pa] (analytic, on the branch below close pack; on the floor
+/// branch the derivative of the floored expression).
+#[inline]
+pub fn stress_derivative(s: &StressSpec, theta_p: f64) -> f64 {
+    let tp = theta_p.clamp(1e-12, 1.0 - 1e-12);
+    let num = s.ps * tp.powf(s.beta);
+    let dnum = s.beta * num / tp;
+    let a = s.theta_cp - tp;
+    let b = s.epsilon * (1.0 - tp);
+    if a >= b {
+        dnum / a + num / (a * a)
+    } else {
+        dnum / b + num * s.epsilon / (b * b)
+    }
+}
+
+/// Fraction of θcp above which the packing stiffness is no longer used for
+/// the time-step limit (the correction limiter takes over there); as MFIX-PIC
+/// caps its packing estimate near 0.98 θcp.
+pub const STIFFNESS_CAP: f64 = 0.98;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spec() -> StressSpec {
+        StressSpec { ps: 10.0, beta: 3.0, theta_cp: 0.6, epsilon: 1e-7, restitution: 0.5 }
+    }
+
+    #[test]
+    fn finite_at_and_above_close_pack() {
+        let s = spec();
+        for tp in [0.0, 0.3, 0.599, 0.6, 0.62, 0.7, 0.99, 1.0] {
+            let t = stress(&s, tp);
+            assert!(t.is_finite() && t >= 0.0, "{tp} -> {t}");
+            assert!(stress_derivative(&s, tp).is_finite());
+        }
+        // At close pack the floor gives Ps θ^β / (ε (1 − θ)).
+        approx::assert_relative_eq!(stress(&s, 0.6), 10.0 * 0.216 / (1e-7 * 0.4), max_relative = 1e-12);
+    }
+
+    #[test]
+    fn derivative_matches_finite_difference() {
+        let s = spec();
+        for tp in [0.05, 0.3, 0.55, 0.59] {
+            let h = 1e-7;
+            let fd = (stress(&s, tp + h) - stress(&s, tp - h)) / (2.0 * h);
+            approx::assert_relative_eq!(stress_derivative(&s, tp), fd, max_relative = 1e-5);
+        }
+    }
+
+    #[test]
+    fn monotone_increasing() {
+        let s = spec();
+        let mut last = -1.0;
+        for i in 0..1000 {
+            let t = stress(&s, i as f64 * 0.001);
+            assert!(t >= last);
+            last = t;
+        }
+    }
+}

@@ -1,0 +1,4 @@
+//! Closures: pure functions of local state, one file each.
+
+pub mod drag;
+pub mod harris_crighton;

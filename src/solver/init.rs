@@ -1,0 +1,130 @@
+//! Initial parcels from the scene's fill regions.
+
+use crate::geometry::Geometry;
+use crate::grid::Grid;
+use crate::particles::sampling::DiameterSampler;
+use crate::particles::Parcels;
+use crate::scene::{Basis, ParcelCount, Scene};
+use rand::{Rng, SeedableRng};
+use rand_pcg::Pcg64;
+
+/// Per-fill description of what was created (for `cpfd check` and summaries).
+#[derive(Debug, Clone, PartialEq)]
+pub struct FillReport {
+    pub species: usize,
+    pub parcels: usize,
+    pub real_particles: f64,
+    /// Solids volume placed [m³].
+    pub solids_volume: f64,
+}
+
+/// Overlap of the box [lo, hi] with cell `ijk`: (min, max, volume).
+fn overlap(grid: &Grid, ijk: [usize; 3], lo: [f64; 3], hi: [f64; 3]) -> Option<([f64; 3], [f64; 3], f64)> {
+    let mut mn = [0.0; 3];
+    let mut mx = [0.0; 3];
+    let mut v = 1.0;
+    for a in 0..3 {
+        let c0 = grid.origin[a] + ijk[a] as f64 * grid.h[a];
+        let c1 = c0 + grid.h[a];
+        mn[a] = c0.max(lo[a]);
+        mx[a] = c1.min(hi[a]);
+        if mx[a] <= mn[a] {
+            return None;
+        }
+        v *= mx[a] - mn[a];
+    }
+    Some((mn, mx, v))
+}
+
+/// Creates the parcels of every fill. Parcels are placed uniformly at random
+/// within each cell's part of the region (stratified by cell, which keeps
+/// the initial θp field smooth), never inside a solid. The real-particle
+/// counts are scaled so that each fill's solids volume is exactly
+/// `θp × (open volume of the region)`, the open volume of a cell part being
+/// its box volume times the cell's open fraction.
+pub fn fill_parcels(scene: &Scene, grid: &Grid, geo: &Geometry, parcels: &mut Parcels) -> Vec<FillReport> {
+    let mut reports = Vec::new();
+    let mut next_id = parcels.id.iter().max().map(|m| m + 1).unwrap_or(0);
+    for (fi, fill) in scene.fills.iter().enumerate() {
+        let mut rng = Pcg64::seed_from_u64(scene.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15).wrapping_add(fi as u64));
+        let (lo, hi) = fill.region.bounds();
+        let species = &scene.species[fill.species];
+        let basis = match fill.parcels {
+            ParcelCount::PerCell(_) => Basis::Volume,
+            ParcelCount::ParticlesPerParcel(_) => Basis::Number,
+        };
+        let sampler = DiameterSampler::new(&species.size, basis);
+        // Open volume of the region per cell.
+        let mut parts = Vec::new();
+        let mut v_open = 0.0;
+        for c in 0..grid.ncells() {
+            let ijk = grid.cell_ijk(c);
+            if let Some((mn, mx, v)) = overlap(grid, ijk, lo, hi) {
+                let vo = v * geo.cell_open[c];
+                if vo > 0.0 {
+                    parts.push((mn, mx, vo));
+                    v_open += vo;
+                }
+            }
+        }
+        let v_target = fill.volume_fraction * v_open;
+        let cell_vol = grid.cell_volume();
+        let count_in = |vo: f64, rng: &mut Pcg64, per_volume: f64| -> usize {
+            let x = per_volume * vo;
+            let n = x.floor();
+            (n as usize) + usize::from(rng.gen::<f64>() < x - n)
+        };
+        let per_volume = match fill.parcels {
+            ParcelCount::PerCell(ppc) => ppc / cell_vol,
+            ParcelCount::ParticlesPerParcel(npp) => {
+                let mean_vp = std::f64::consts::PI / 6.0 * sampler.moment(3);
+                v_target / (npp * mean_vp) / v_open
+            }
+        };
+        let first = parcels.len();
+        for (mn, mx, vo) in parts {
+            let n = count_in(vo, &mut rng, per_volume);
+            for _ in 0..n {
+                let mut x = [0.0; 3];
+                for _try in 0..1000 {
+                    for a in 0..3 {
+                        x[a] = mn[a] + rng.gen::<f64>() * (mx[a] - mn[a]);
+                    }
+                    if geo.solids.is_empty() || geo.solid_distance(x) > 0.0 {
+                        break;
+                    }
+                }
+                if !geo.solids.is_empty() && geo.solid_distance(x) <= 0.0 {
+                    continue;
+                }
+                let d = sampler.sample(rng.gen::<f64>());
+                parcels.push(x, fill.velocity, d, 1.0, fill.species as u32, next_id, fill.tag);
+                next_id += 1;
+            }
+        }
+        let created = parcels.len() - first;
+        // Scale the particle counts to the exact solids volume.
+        let mut real = 0.0;
+        if created > 0 {
+            match fill.parcels {
+                ParcelCount::PerCell(_) => {
+                    let v_parcel = v_target / created as f64;
+                    for p in first..parcels.len() {
+                        parcels.np[p] = v_parcel / parcels.particle_volume(p);
+                        real += parcels.np[p];
+                    }
+                }
+                ParcelCount::ParticlesPerParcel(_) => {
+                    let sum_vp: f64 = (first..parcels.len()).map(|p| parcels.particle_volume(p)).sum();
+                    let np = v_target / sum_vp;
+                    for p in first..parcels.len() {
+                        parcels.np[p] = np;
+                        real += np;
+                    }
+                }
+            }
+        }
+        reports.push(FillReport { species: fill.species, parcels: created, real_particles: real, solids_volume: if created > 0 { v_target } else { 0.0 } });
+    }
+    reports
+}

@@ -1,0 +1,627 @@
+//! The time step: the stages a scene switches on, Δt control, per-stage timers.
+//!
+//! One step (method.md §4):
+//! 1. map parcels to the grid: θp, θf, mean solids velocity, τp and ∇τp;
+//! 2. choose Δt from the limits that hold for the scene;
+//! 3. parcel forces: drag coefficient D' of the implicit update, the limited
+//!    stress acceleration, and their implicit-drag sums on the faces;
+//! 4. fluid predictor, pressure correction, velocity correction;
+//! 5. implicit parcel update E6 with the new fluid velocity, then the move
+//!    with wall interaction and open boundaries.
+
+pub mod init;
+pub mod monitors;
+
+use crate::fluid::{sync_periodic_faces, Fluid, FluidError};
+use crate::geometry::{Geometry, WallOutcome};
+use crate::grid::Grid;
+use crate::models::{drag, harris_crighton};
+use crate::particles::mapping::{Deposit, FaceValidity, Lattice, Mapper};
+use crate::particles::Parcels;
+use crate::scene::{Boundary, Scene, Vec3};
+use rayon::prelude::*;
+use serde::Serialize;
+use std::time::Instant;
+
+pub use init::FillReport;
+
+/// Smallest θp used to turn the stress gradient into an acceleration.
+const THETA_P_MIN: f64 = 1e-6;
+
+/// The criterion that set a time step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DtLimit {
+    MaxDt,
+    FluidCfl,
+    ParcelCfl,
+    Viscous,
+    Packing,
+    EndTime,
+}
+
+impl std::fmt::Display for DtLimit {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let s = match self {
+            DtLimit::MaxDt => "time.max_dt",
+            DtLimit::FluidCfl => "fluid CFL (time.cfl_fluid)",
+            DtLimit::ParcelCfl => "parcel CFL (time.cfl_parcel)",
+            DtLimit::Viscous => "explicit viscous stability",
+            DtLimit::Packing => "close-pack stiffness (time.cfl_packing)",
+            DtLimit::EndTime => "end time",
+        };
+        f.write_str(s)
+    }
+}
+
+/// Why a run stopped early.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SolverError {
+    pub step: u64,
+    pub time: f64,
+    pub message: String,
+}
+
+impl std::fmt::Display for SolverError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "solver failed at step {} (t = {:.6e} s): {}", self.step, self.time, self.message)
+    }
+}
+
+impl std::error::Error for SolverError {}
+
+/// Wall time spent in each stage [s].
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct Timers {
+    pub mapping: f64,
+    pub forces: f64,
+    pub fluid: f64,
+    pub pressure: f64,
+    pub push: f64,
+    pub monitors: f64,
+    pub output: f64,
+}
+
+/// Parcel and mass book-keeping.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct Balance {
+    pub parcels_injected: u64,
+    pub parcels_exited: u64,
+    pub parcels_lost: u64,
+    /// Solids mass [kg].
+    pub mass_injected: f64,
+    pub mass_exited: f64,
+    pub mass_lost: f64,
+}
+
+fn mapper<'a>(grid: &'a Grid, geo: &'a Geometry, valid: FaceValidity) -> Mapper<'a> {
+    Mapper { grid, valid, cell_open: &geo.cell_open, face_open: [&geo.face_open[0], &geo.face_open[1], &geo.face_open[2]] }
+}
+
+/// The simulation state and everything its step needs.
+pub struct Simulation {
+    pub scene: Scene,
+    pub grid: Grid,
+    pub geo: Geometry,
+    pub parcels: Parcels,
+    pub fluid: Option<Fluid>,
+    pub time: f64,
+    pub steps: u64,
+    pub dt: f64,
+    pub dt_limit: DtLimit,
+    /// Cell solids fraction, total and per species.
+    pub theta_p: Vec<f64>,
+    pub theta_p_species: Vec<Vec<f64>>,
+    /// Cell particle normal stress [Pa].
+    pub tau: Vec<f64>,
+    /// Face solids fraction and mean solids velocity per axis.
+    pub theta_pf: [Vec<f64>; 3],
+    pub solids_vel: [Vec<f64>; 3],
+    /// ∂τ/∂x_a / θp at faces [Pa/m].
+    pub stress_grad: [Vec<f64>; 3],
+    /// Per-parcel implicit drag coefficient D' [1/s] and non-drag acceleration [m/s²] of this step.
+    dprime: Vec<f64>,
+    accel: Vec<Vec3>,
+    exited: Vec<bool>,
+    old_pos: Vec<Vec3>,
+    cell_dep: Deposit,
+    face_dep: [Deposit; 3],
+    valid: FaceValidity,
+    pub timers: Timers,
+    pub balance: Balance,
+    pub fills: Vec<FillReport>,
+    pub monitors: monitors::MonitorState,
+    /// Density of each species [kg/m³].
+    rho_species: Vec<f64>,
+}
+
+/// A problem with the scene found when building the simulation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SetupError(pub String);
+
+impl std::fmt::Display for SetupError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+impl std::error::Error for SetupError {}
+
+impl Simulation {
+    pub fn new(scene: &Scene) -> Result<Self, SetupError> {
+        let g = &scene.grid;
+        let periodic = [0, 1, 2].map(|a| matches!(scene.boundaries[a][0], Boundary::Periodic));
+        let grid = Grid::new(g.origin, g.size, g.cells, periodic);
+        let geo = Geometry::new(&grid, &scene.boundaries, &scene.solids);
+        if geo.cell_open.iter().all(|&o| o == 0.0) {
+            return Err(SetupError("the solids fill the whole domain: no open cell is left".into()));
+        }
+        let mut ends = [[false; 2]; 3];
+        for a in 0..3 {
+            for s in 0..2 {
+                ends[a][s] = matches!(scene.boundaries[a][s], Boundary::PressureOutlet { .. });
+            }
+        }
+        let fluid = scene.fluid.as_ref().map(|f| Fluid::new(&grid, f, scene.boundaries, scene.gravity));
+        let nsp = scene.species.len();
+        let mut parcels = Parcels::default();
+        let fills = init::fill_parcels(scene, &grid, &geo, &mut parcels);
+        let rho_species: Vec<f64> = scene.species.iter().map(|s| s.density).collect();
+        let mon = monitors::MonitorState::new(scene, fluid.is_some()).map_err(SetupError)?;
+        let nc = grid.ncells();
+        let faces = |v: f64| [vec![v; grid.nfaces(0)], vec![v; grid.nfaces(1)], vec![v; grid.nfaces(2)]];
+        let mut sim = Simulation {
+            scene: scene.clone(),
+            theta_p: vec![0.0; nc],
+            theta_p_species: vec![vec![0.0; nc]; nsp],
+            tau: vec![0.0; nc],
+            theta_pf: faces(0.0),
+            solids_vel: faces(0.0),
+            stress_grad: faces(0.0),
+            dprime: Vec::new(),
+            accel: Vec::new(),
+            exited: Vec::new(),
+            old_pos: Vec::new(),
+            cell_dep: Deposit::new(nc, 1 + nsp),
+            face_dep: [Deposit::new(grid.nfaces(0), 2), Deposit::new(grid.nfaces(1), 2), Deposit::new(grid.nfaces(2), 2)],
+            valid: FaceValidity { ends },
+            grid,
+            geo,
+            parcels,
+            fluid,
+            time: 0.0,
+            steps: 0,
+            dt: 0.0,
+            dt_limit: DtLimit::MaxDt,
+            timers: Timers::default(),
+            balance: Balance::default(),
+            fills,
+            monitors: mon,
+            rho_species,
+        };
+        sim.balance.parcels_injected = sim.parcels.len() as u64;
+        sim.balance.mass_injected = sim.solids_mass();
+        sim.map_to_grid();
+        // No spurious ∂θf/∂t at the first step.
+        if let Some(f) = sim.fluid.as_mut() {
+            f.theta_f_old.copy_from_slice(&f.theta_f);
+            for a in 0..3 {
+                let (new, old) = (&f.theta_ff[a], &mut f.theta_ff_old[a]);
+                old.copy_from_slice(new);
+            }
+        }
+        sim.choose_dt();
+        Ok(sim)
+    }
+
+    pub fn mapper(&self) -> Mapper<'_> {
+        mapper(&self.grid, &self.geo, self.valid)
+    }
+
+    /// Total solids mass of the parcels present [kg].
+    pub fn solids_mass(&self) -> f64 {
+        let p = &self.parcels;
+        (0..p.len()).map(|i| p.solids_volume(i) * self.rho_species[p.species[i] as usize]).sum()
+    }
+
+    /// Total parcel momentum [kg m/s].
+    pub fn parcel_momentum(&self) -> Vec3 {
+        let p = &self.parcels;
+        let mut m = [0.0; 3];
+        for i in 0..p.len() {
+            let mass = p.solids_volume(i) * self.rho_species[p.species[i] as usize];
+            for a in 0..3 {
+                m[a] += mass * p.vel[i][a];
+            }
+        }
+        m
+    }
+
+    /// Stage 1: θp, θf, mean solids velocity, τp and its gradient.
+    pub fn map_to_grid(&mut self) {
+        let t0 = Instant::now();
+        let nsp = self.rho_species.len();
+        let vol = self.grid.cell_volume();
+        {
+            let mut cell_dep = std::mem::replace(&mut self.cell_dep, Deposit::new(0, 1));
+            let m = mapper(&self.grid, &self.geo, self.valid);
+            let p = &self.parcels;
+            let mut outs: Vec<&mut [f64]> = Vec::with_capacity(1 + nsp);
+            let (tp, ts) = (&mut self.theta_p, &mut self.theta_p_species);
+            outs.push(tp.as_mut_slice());
+            for s in ts.iter_mut() {
+                outs.push(s.as_mut_slice());
+            }
+            cell_dep.run(
+                p.len(),
+                |i| m.stencil(Lattice::Cell, p.pos[i]),
+                |i, v| {
+                    let sv = p.solids_volume(i);
+                    v.iter_mut().for_each(|x| *x = 0.0);
+                    v[0] = sv;
+                    v[1 + p.species[i] as usize] = sv;
+                    true
+                },
+                &mut outs,
+            );
+            drop(outs);
+            self.cell_dep = cell_dep;
+        }
+        let open = &self.geo.cell_open;
+        let scale = |v: &mut Vec<f64>| {
+            v.par_iter_mut().zip(open.par_iter()).for_each(|(x, o)| *x = if *o > 0.0 { *x / (vol * o) } else { 0.0 });
+        };
+        scale(&mut self.theta_p);
+        for s in self.theta_p_species.iter_mut() {
+            scale(s);
+        }
+        for a in 0..3 {
+            let mut dep = std::mem::replace(&mut self.face_dep[a], Deposit::new(0, 1));
+            let m = mapper(&self.grid, &self.geo, self.valid);
+            let p = &self.parcels;
+            let (tpf, usv) = (&mut self.theta_pf[a], &mut self.solids_vel[a]);
+            dep.run(
+                p.len(),
+                |i| m.stencil(Lattice::Face(a), p.pos[i]),
+                |i, v| {
+                    let sv = p.solids_volume(i);
+                    v[0] = sv;
+                    v[1] = sv * p.vel[i][a];
+                    true
+                },
+                &mut [tpf.as_mut_slice(), usv.as_mut_slice()],
+            );
+            self.face_dep[a] = dep;
+            let fo = &self.geo.face_open[a];
+            self.theta_pf[a].par_iter_mut().zip(self.solids_vel[a].par_iter_mut()).zip(fo.par_iter()).for_each(
+                |((t, u), o)| {
+                    *u = if *t > 0.0 { *u / *t } else { 0.0 };
+                    *t = if *o > 0.0 { *t / (vol * o) } else { 0.0 };
+                },
+            );
+            if self.grid.periodic[a] {
+                sync_periodic_faces(&self.grid, a, &mut self.theta_pf[a]);
+                sync_periodic_faces(&self.grid, a, &mut self.solids_vel[a]);
+            }
+        }
+        // Stress and its gradient.
+        if let Some(st) = self.scene.stress {
+            let (tau, tp) = (&mut self.tau, &self.theta_p);
+            tau.par_iter_mut().zip(tp.par_iter()).for_each(|(t, th)| *t = harris_crighton::stress(&st, *th));
+            for a in 0..3 {
+                let grid = &self.grid;
+                let tau = &self.tau;
+                let tpf = &self.theta_pf[a];
+                let n = grid.n[a];
+                let h = grid.h[a];
+                let periodic = grid.periodic[a];
+                self.stress_grad[a].par_iter_mut().enumerate().for_each(|(f, sg)| {
+                    let ijk = grid.face_ijk(a, f);
+                    let i = ijk[a];
+                    let (lo, hi) = if i > 0 && i < n {
+                        let mut l = ijk;
+                        l[a] -= 1;
+                        (l, ijk)
+                    } else if periodic && i == 0 || periodic && i == n {
+                        let mut l = ijk;
+                        l[a] = n - 1;
+                        let mut hh = ijk;
+                        hh[a] = 0;
+                        (l, hh)
+                    } else {
+                        *sg = 0.0;
+                        return;
+                    };
+                    let g = (tau[grid.cell(hi[0], hi[1], hi[2])] - tau[grid.cell(lo[0], lo[1], lo[2])]) / h;
+                    *sg = g / tpf[f].max(THETA_P_MIN);
+                });
+            }
+        }
+        // Fluid fractions.
+        if let Some(fl) = self.fluid.as_mut() {
+            std::mem::swap(&mut fl.theta_f, &mut fl.theta_f_old);
+            fl.theta_f.par_iter_mut().zip(self.theta_p.par_iter()).for_each(|(f, p)| *f = 1.0 - p);
+            for a in 0..3 {
+                std::mem::swap(&mut fl.theta_ff[a], &mut fl.theta_ff_old[a]);
+                fl.theta_ff[a].par_iter_mut().zip(self.theta_pf[a].par_iter()).for_each(|(f, p)| *f = 1.0 - p);
+            }
+        }
+        self.timers.mapping += t0.elapsed().as_secs_f64();
+    }
+
+    /// Stage 2: the next Δt and the criterion that set it.
+    pub fn choose_dt(&mut self) {
+        let t = self.scene.time;
+        let mut dt = t.max_dt;
+        let mut lim = DtLimit::MaxDt;
+        let mut take = |v: f64, l: DtLimit| {
+            if v.is_finite() && v > 0.0 && v < dt {
+                dt = v;
+                lim = l;
+            }
+        };
+        let grid = &self.grid;
+        if let Some(f) = &self.fluid {
+            let rate = f.max_rate(grid);
+            if rate > 0.0 {
+                take(t.cfl_fluid / rate, DtLimit::FluidCfl);
+            }
+            let nu = f.mu / f.rho;
+            let s: f64 = grid.h.iter().map(|h| 1.0 / (h * h)).sum();
+            // Explicit diffusion: ν Δt Σ 2/h² ≤ 1, with a 10 % margin.
+            take(0.9 / (2.0 * nu * s), DtLimit::Viscous);
+        }
+        let h = grid.h;
+        let rate = self
+            .parcels
+            .vel
+            .par_iter()
+            .map(|v| (v[0].abs() / h[0]).max(v[1].abs() / h[1]).max(v[2].abs() / h[2]))
+            .reduce(|| 0.0, f64::max);
+        if rate > 0.0 {
+            take(t.cfl_parcel / rate, DtLimit::ParcelCfl);
+        }
+        if let Some(st) = self.scene.stress {
+            if !self.parcels.is_empty() {
+                let max_tp = self.theta_p.par_iter().cloned().reduce(|| 0.0, f64::max);
+                let th = max_tp.min(harris_crighton::STIFFNESS_CAP * st.theta_cp);
+                let rho_min = self.rho_species.iter().cloned().fold(f64::INFINITY, f64::min);
+                let c = (harris_crighton::stress_derivative(&st, th) / rho_min).sqrt();
+                if c > 0.0 {
+                    take(t.cfl_packing * grid.min_spacing() / c, DtLimit::Packing);
+                }
+            }
+        }
+        let left = t.end - self.time;
+        if left < dt * (1.0 + 1e-9) {
+            dt = left.max(0.0);
+            lim = DtLimit::EndTime;
+        }
+        self.dt = dt;
+        self.dt_limit = lim;
+    }
+
+    /// Stage 3: per-parcel D' and acceleration, and the fluid's implicit-drag sums.
+    fn parcel_forces(&mut self) {
+        let t0 = Instant::now();
+        let n = self.parcels.len();
+        self.dprime.resize(n, 0.0);
+        self.accel.resize(n, [0.0; 3]);
+        let dt = self.dt;
+        let g = self.scene.gravity;
+        let hind = self.scene.drag.hindrance;
+        let stress = self.scene.stress;
+        {
+            let m = mapper(&self.grid, &self.geo, self.valid);
+            let p = &self.parcels;
+            let fl = self.fluid.as_ref();
+            let rho_sp = &self.rho_species;
+            let sg = &self.stress_grad;
+            let usv = &self.solids_vel;
+            self.dprime.par_iter_mut().zip(self.accel.par_iter_mut()).enumerate().for_each(|(i, (dpr, acc))| {
+                let x = p.pos[i];
+                let rho_p = rho_sp[p.species[i] as usize];
+                let r = 0.5 * p.diameter[i];
+                let mut uf = [0.0; 3];
+                let mut gp = [0.0; 3];
+                let mut dp = 0.0;
+                if let Some(f) = fl {
+                    let mut slip2 = 0.0;
+                    for a in 0..3 {
+                        let st = m.stencil(Lattice::Face(a), x);
+                        let (mut u, mut gpa) = (0.0, 0.0);
+                        for q in 0..8 {
+                            u += st.w[q] * f.u[a][st.idx[q]];
+                            gpa += st.w[q] * f.grad_p[a][st.idx[q]];
+                        }
+                        uf[a] = u;
+                        gp[a] = gpa;
+                        slip2 += (u - p.vel[i][a]).powi(2);
+                    }
+                    let tf = m.interpolate(Lattice::Cell, &f.theta_f, x);
+                    dp = drag::drag_per_mass(hind, f.rho, f.mu, rho_p, r, slip2.sqrt(), tf);
+                }
+                let dpr_v = dp / (1.0 + dt * dp);
+                let mut a_ns = [0.0; 3];
+                for a in 0..3 {
+                    a_ns[a] = g[a] - gp[a] / rho_p;
+                }
+                let mut s = [0.0; 3];
+                if let Some(st) = stress {
+                    for a in 0..3 {
+                        let stn = m.stencil(Lattice::Face(a), x);
+                        let (mut sga, mut usa) = (0.0, 0.0);
+                        for q in 0..8 {
+                            sga += stn.w[q] * sg[a][stn.idx[q]];
+                            usa += stn.w[q] * usv[a][stn.idx[q]];
+                        }
+                        // Velocity the parcel would reach without the stress.
+                        let u_pred = (p.vel[i][a] + dt * (dp * uf[a] + a_ns[a])) / (1.0 + dt * dp);
+                        let u_rel = u_pred - usa;
+                        let du_raw = -dt * sga / rho_p / (1.0 + dt * dp);
+                        // Correction limiter: the stress may only oppose the parcel's motion
+                        // relative to the mean solids velocity, by at most (1 + e) of it.
+                        let du = if du_raw * u_rel < 0.0 {
+                            du_raw.signum() * du_raw.abs().min((1.0 + st.restitution) * u_rel.abs())
+                        } else {
+                            0.0
+                        };
+                        s[a] = du * (1.0 + dt * dp) / dt;
+                    }
+                }
+                *dpr = dpr_v;
+                *acc = [a_ns[0] + s[0], a_ns[1] + s[1], a_ns[2] + s[2]];
+            });
+        }
+        if self.fluid.is_some() {
+            let vol = self.grid.cell_volume();
+            for a in 0..3 {
+                let mut dep = std::mem::replace(&mut self.face_dep[a], Deposit::new(0, 1));
+                let m = mapper(&self.grid, &self.geo, self.valid);
+                let p = &self.parcels;
+                let (dpr, acc) = (&self.dprime, &self.accel);
+                let rho_sp = &self.rho_species;
+                let fl = self.fluid.as_mut().unwrap();
+                let gpf = &fl.grad_p[a];
+                let (beta, src) = (&mut fl.beta[a], &mut fl.src[a]);
+                dep.run(
+                    p.len(),
+                    |i| m.stencil(Lattice::Face(a), p.pos[i]),
+                    |i, v| {
+                        let sv = p.solids_volume(i);
+                        let mass = sv * rho_sp[p.species[i] as usize];
+                        let st = m.stencil(Lattice::Face(a), p.pos[i]);
+                        let mut gp = 0.0;
+                        for q in 0..8 {
+                            gp += st.w[q] * gpf[st.idx[q]];
+                        }
+                        let x = p.vel[i][a] + dt * acc[i][a];
+                        v[0] = mass * dpr[i] / vol;
+                        v[1] = (mass * dpr[i] * x + sv * gp) / vol;
+                        true
+                    },
+                    &mut [beta.as_mut_slice(), src.as_mut_slice()],
+                );
+                self.face_dep[a] = dep;
+                if self.grid.periodic[a] {
+                    let fl = self.fluid.as_mut().unwrap();
+                    sync_periodic_faces(&self.grid, a, &mut fl.beta[a]);
+                    sync_periodic_faces(&self.grid, a, &mut fl.src[a]);
+                }
+            }
+        }
+        self.timers.forces += t0.elapsed().as_secs_f64();
+    }
+
+    /// Stage 5: implicit parcel update and move.
+    fn push(&mut self) {
+        let t0 = Instant::now();
+        let dt = self.dt;
+        let n = self.parcels.len();
+        self.exited.resize(n, false);
+        let walls = self.scene.walls;
+        {
+            let m = mapper(&self.grid, &self.geo, self.valid);
+            let fl = self.fluid.as_ref();
+            let geo = &self.geo;
+            let (dpr, acc) = (&self.dprime, &self.accel);
+            let p = &mut self.parcels;
+            let pos = &mut p.pos;
+            let vel = &mut p.vel;
+            let exited = &mut self.exited;
+            pos.par_iter_mut().zip(vel.par_iter_mut()).zip(exited.par_iter_mut()).enumerate().for_each(
+                |(i, ((x, v), ex))| {
+                    let mut uf = [0.0; 3];
+                    if let Some(f) = fl {
+                        for a in 0..3 {
+                            uf[a] = m.interpolate(Lattice::Face(a), &f.u[a], *x);
+                        }
+                    }
+                    for a in 0..3 {
+                        let xa = v[a] + dt * acc[i][a];
+                        v[a] += dt * (dpr[i] * (uf[a] - xa) + acc[i][a]);
+                    }
+                    *ex = geo.move_parcel(x, v, dt, walls.normal_restitution, walls.tangential_restitution)
+                        == WallOutcome::Exited;
+                },
+            );
+        }
+        self.timers.push += t0.elapsed().as_secs_f64();
+    }
+
+    /// Removes exited parcels and parcels with non-finite state (counted as lost).
+    fn remove_exited(&mut self) {
+        let mut i = 0;
+        while i < self.parcels.len() {
+            let p = &self.parcels;
+            let finite = p.pos[i].iter().chain(p.vel[i].iter()).all(|v| v.is_finite());
+            if self.exited[i] || !finite {
+                let mass = p.solids_volume(i) * self.rho_species[p.species[i] as usize];
+                if finite {
+                    self.balance.parcels_exited += 1;
+                    self.balance.mass_exited += mass;
+                } else {
+                    self.balance.parcels_lost += 1;
+                    self.balance.mass_lost += mass;
+                }
+                self.parcels.swap_remove(i);
+                self.exited.swap_remove(i);
+            } else {
+                i += 1;
+            }
+        }
+    }
+
+    /// Advances one step of length `self.dt` (chosen by the previous step).
+    pub fn step(&mut self) -> Result<(), SolverError> {
+        let dt = self.dt;
+        if dt <= 0.0 {
+            return Ok(());
+        }
+        self.parcel_forces();
+        if self.fluid.is_some() {
+            let t0 = Instant::now();
+            let (tol, maxit) = (self.scene.time.pressure_tolerance, self.scene.time.pressure_max_iterations);
+            let grid = &self.grid;
+            let geo = &self.geo;
+            let g = self.scene.gravity;
+            let fl = self.fluid.as_mut().unwrap();
+            let res = fl.step(grid, dt, g, &geo.cell_open, &geo.face_open, tol, maxit);
+            self.timers.pressure += fl.pressure_seconds_last;
+            self.timers.fluid += t0.elapsed().as_secs_f64() - fl.pressure_seconds_last;
+            if let Err(e) = res {
+                return Err(self.error(match e {
+                    FluidError::PressureNotConverged { .. } | FluidError::NonFinite { .. } => e.to_string(),
+                }));
+            }
+        }
+        let crossings = self.monitors.needs_old_positions();
+        if crossings {
+            self.old_pos.clear();
+            self.old_pos.extend_from_slice(&self.parcels.pos);
+        }
+        self.push();
+        if crossings {
+            let t0 = Instant::now();
+            self.monitors.record_crossings(&self.old_pos, &self.parcels, &self.rho_species, &self.exited);
+            self.timers.monitors += t0.elapsed().as_secs_f64();
+        }
+        self.remove_exited();
+        self.time += dt;
+        self.steps += 1;
+        self.map_to_grid();
+        self.choose_dt();
+        if let Some(i) = self.theta_p.iter().position(|v| !v.is_finite()) {
+            return Err(self.error(format!("non-finite solids fraction in cell {:?}", self.grid.cell_ijk(i))));
+        }
+        Ok(())
+    }
+
+    fn error(&self, message: String) -> SolverError {
+        SolverError { step: self.steps, time: self.time, message }
+    }
+
+    /// Has the run reached its end time?
+    pub fn finished(&self) -> bool {
+        self.time >= self.scene.time.end * (1.0 - 1e-12) || self.dt <= 0.0
+    }
+}

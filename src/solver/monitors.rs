@@ -1,0 +1,136 @@
+//! Monitors: named probes sampled during a run. This module computes the
+//! values; writing them is the output layer's job.
+
+use crate::particles::mapping::Lattice;
+use crate::particles::Parcels;
+use crate::scene::{MonitorKind, Scene, Vec3};
+
+/// Running state of the monitors (the cumulative fluxes).
+#[derive(Debug, Clone)]
+pub struct MonitorState {
+    specs: Vec<(String, MonitorKind)>,
+    /// Cumulative signed mass through each flux monitor [kg] (0 for others).
+    cumulative: Vec<f64>,
+    /// Cumulative mass and time at the previous sample, for the rate.
+    last_cumulative: Vec<f64>,
+    last_time: f64,
+}
+
+impl MonitorState {
+    pub fn new(scene: &Scene, has_fluid: bool) -> Result<Self, String> {
+        for m in &scene.monitors {
+            if matches!(m.kind, MonitorKind::Pressure { .. }) && !has_fluid {
+                return Err(format!("monitor `{}`: a pressure monitor needs a [fluid] section", m.name));
+            }
+        }
+        let n = scene.monitors.len();
+        Ok(MonitorState {
+            specs: scene.monitors.iter().map(|m| (m.name.clone(), m.kind.clone())).collect(),
+            cumulative: vec![0.0; n],
+            last_cumulative: vec![0.0; n],
+            last_time: 0.0,
+        })
+    }
+
+    /// Column names and units, after the time column.
+    pub fn columns(&self) -> Vec<(String, &'static str)> {
+        let mut c = Vec::new();
+        for (name, kind) in &self.specs {
+            match kind {
+                MonitorKind::SolidsMass { .. } => c.push((name.clone(), "kg")),
+                MonitorKind::SolidsFlux { .. } => {
+                    c.push((name.clone(), "kg"));
+                    c.push((format!("{name}_rate"), "kg/s"));
+                }
+                MonitorKind::Pressure { .. } => c.push((name.clone(), "Pa")),
+                MonitorKind::VolumeFractionLine { points, .. } => {
+                    for i in 0..*points {
+                        c.push((format!("{name}_{i:03}"), "-"));
+                    }
+                }
+            }
+        }
+        c
+    }
+
+    pub fn needs_old_positions(&self) -> bool {
+        self.specs.iter().any(|(_, k)| matches!(k, MonitorKind::SolidsFlux { .. }))
+    }
+
+    /// Adds the mass of parcels that crossed each flux plane during the move
+    /// from `old` to the parcels' current positions (exited parcels count
+    /// at the position they reached).
+    pub fn record_crossings(&mut self, old: &[Vec3], p: &Parcels, rho: &[f64], _exited: &[bool]) {
+        for (m, (_, kind)) in self.specs.iter().enumerate() {
+            if let MonitorKind::SolidsFlux { axis, position, species } = kind {
+                let mut acc = 0.0;
+                for i in 0..p.len() {
+                    if let Some(s) = species {
+                        if p.species[i] as usize != *s {
+                            continue;
+                        }
+                    }
+                    let (a, b) = (old[i][*axis] - position, p.pos[i][*axis] - position);
+                    let mass = p.solids_volume(i) * rho[p.species[i] as usize];
+                    if a < 0.0 && b >= 0.0 {
+                        acc += mass;
+                    } else if a >= 0.0 && b < 0.0 {
+                        acc -= mass;
+                    }
+                }
+                self.cumulative[m] += acc;
+            }
+        }
+    }
+}
+
+impl super::Simulation {
+    /// Appends the current monitor values (matching [`MonitorState::columns`]) to `out`.
+    pub fn sample_monitors(&mut self, out: &mut Vec<f64>) {
+        out.clear();
+        let dt_sample = self.time - self.monitors.last_time;
+        let p = &self.parcels;
+        for (m, (_, kind)) in self.monitors.specs.iter().enumerate() {
+            match kind {
+                MonitorKind::SolidsMass { min, max, species } => {
+                    let mut s = 0.0;
+                    for i in 0..p.len() {
+                        if species.is_some_and(|sp| sp != p.species[i] as usize) {
+                            continue;
+                        }
+                        let x = p.pos[i];
+                        if (0..3).all(|a| x[a] >= min[a] && x[a] <= max[a]) {
+                            s += p.solids_volume(i) * self.rho_species[p.species[i] as usize];
+                        }
+                    }
+                    out.push(s);
+                }
+                MonitorKind::SolidsFlux { .. } => {
+                    let c = self.monitors.cumulative[m];
+                    out.push(c);
+                    let rate = if dt_sample > 0.0 { (c - self.monitors.last_cumulative[m]) / dt_sample } else { 0.0 };
+                    out.push(rate);
+                }
+                MonitorKind::Pressure { point } => {
+                    let f = self.fluid.as_ref().expect("checked at setup");
+                    let mp = self.mapper();
+                    out.push(mp.interpolate(Lattice::Cell, &f.p, *point));
+                }
+                MonitorKind::VolumeFractionLine { start, end, points, species } => {
+                    let field = match species {
+                        Some(s) => &self.theta_p_species[*s],
+                        None => &self.theta_p,
+                    };
+                    let mp = self.mapper();
+                    for i in 0..*points {
+                        let t = if *points > 1 { i as f64 / (*points - 1) as f64 } else { 0.5 };
+                        let x = [0, 1, 2].map(|a| start[a] + t * (end[a] - start[a]));
+                        out.push(mp.interpolate(Lattice::Cell, field, x));
+                    }
+                }
+            }
+        }
+        self.monitors.last_cumulative.copy_from_slice(&self.monitors.cumulative);
+        self.monitors.last_time = self.time;
+    }
+}

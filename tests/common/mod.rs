@@ -1,0 +1,68 @@
+//! Scenes for the verification tests, built in code so each test states
+//! every number it depends on.
+#![allow(dead_code)]
+
+use cpfd::scene::*;
+use cpfd::solver::Simulation;
+
+pub const G: f64 = 9.81;
+
+/// A closed box with walls, no particles, the given fluid.
+pub fn base_scene(size: Vec3, cells: [usize; 3], fluid: Option<FluidSpec>) -> Scene {
+    Scene {
+        name: "test".into(),
+        grid: GridSpec { origin: [0.0; 3], size, cells },
+        boundaries: [[Boundary::Wall; 2]; 3],
+        gravity: [0.0, 0.0, -G],
+        fluid,
+        species: vec![],
+        fills: vec![],
+        drag: DragSpec { hindrance: Hindrance::GidaspowEttehadieh },
+        stress: None,
+        walls: WallSpec { normal_restitution: 0.5, tangential_restitution: 1.0 },
+        solids: vec![],
+        time: TimeSpec {
+            end: 1.0,
+            max_dt: 1e-3,
+            cfl_fluid: 0.5,
+            cfl_parcel: 0.3,
+            cfl_packing: 0.3,
+            pressure_tolerance: 1e-10,
+            pressure_max_iterations: 5000,
+        },
+        output: OutputSpec { interval: None, monitor_interval: None, vtu: false, hdf5: false },
+        monitors: vec![],
+        seed: 7,
+    }
+}
+
+pub fn liquid(density: f64, viscosity: f64) -> FluidSpec {
+    FluidSpec { density, viscosity, initial_velocity: [0.0; 3], wall_slip: WallSlip::NoSlip }
+}
+
+pub fn species(name: &str, density: f64, diameter: f64) -> Species {
+    Species { name: name.into(), density, size: SizeDistribution::Fixed { diameter } }
+}
+
+/// Runs until `t_end`, calling `each` after every step.
+pub fn run_until(sim: &mut Simulation, t_end: f64, mut each: impl FnMut(&Simulation)) {
+    sim.scene.time.end = t_end;
+    sim.choose_dt();
+    while !sim.finished() {
+        sim.step().expect("step failed");
+        each(sim);
+    }
+}
+
+/// injected = present + exited, nothing lost (criterion 5 of the core issue).
+pub fn assert_mass_balance(sim: &Simulation) {
+    let b = sim.balance;
+    assert_eq!(b.parcels_lost, 0, "parcels lost");
+    assert_eq!(b.parcels_injected, sim.parcels.len() as u64 + b.parcels_exited);
+    let present = sim.solids_mass();
+    let err = (b.mass_injected - present - b.mass_exited).abs();
+    assert!(err <= 1e-12 * b.mass_injected.max(1e-300), "mass balance off by {err:e} kg");
+    for i in 0..sim.parcels.len() {
+        assert!(sim.geo.is_open(sim.parcels.pos[i]), "parcel {} in a wall at {:?}", sim.parcels.id[i], sim.parcels.pos[i]);
+    }
+}
