@@ -45,11 +45,13 @@ fn stokes_terminal_velocity_and_response_time() {
             worst = worst.max((v - expect).abs() / vt);
         }
     });
+    eprintln!("Stokes approach: worst deviation {:.3} % of vt", 100.0 * worst);
     assert!(worst < 0.01, "approach deviates by {:.3} % of vt", 100.0 * worst);
     // Then the terminal velocity itself, with large steps (Δt ≫ τp: implicit drag).
     sim.scene.time.max_dt = 20.0 * tau;
     run_until(&mut sim, 400.0 * tau, |_| {});
     let v = -sim.parcels.vel[0][2];
+    eprintln!("Stokes terminal: {v:e} vs {vt:e} m/s ({:.3} %)", 100.0 * (v - vt) / vt);
     assert!((v - vt).abs() / vt < 0.01, "terminal velocity {v:e} m/s vs Stokes {vt:e} m/s");
     assert_mass_balance(&sim);
 }
@@ -80,6 +82,7 @@ fn schiller_naumann_terminal_velocity_at_re_50() {
     let mut sim = one_particle(liquid(rho_f, mu), rho_p, d, 2e-4);
     run_until(&mut sim, 0.5, |_| {});
     let v = -sim.parcels.vel[0][2];
+    eprintln!("E9 terminal at Re {re:.1}: {v:e} vs {vt:e} m/s ({:.3} %)", 100.0 * (v - vt) / vt);
     assert!((v - vt).abs() / vt < 0.01, "terminal velocity {v:e} m/s vs E9 {vt:e} m/s at Re {re:.1}");
     assert_mass_balance(&sim);
 }
