@@ -1,0 +1,41 @@
+//! Output of a run: the writers of every result file, fed with plain
+//! [`Frame`] views by the solver. Nothing here does physics.
+//!
+//! An output folder contains:
+//!
+//! | file | module | content |
+//! |---|---|---|
+//! | `grid_NNNNNN.vtu` | [`vtu`] | hexahedral grid with cell fields |
+//! | `parcels_NNNNNN.vtu` | [`vtu`] | parcels as vertices with point fields |
+//! | `series.pvd` | [`pvd`] | ParaView time series of the `.vtu` files |
+//! | `results.h5` | [`hdf5`] | all frames, grid as root attributes |
+//! | `monitors.csv` | [`monitors`] | monitor samples with units in the header |
+//! | `summary.json` | [`summary`] | run summary |
+//!
+//! Atomicity rule: a file under its final name is always complete. Files
+//! written in one go go through [`atomic::write_atomic`] (temporary file in
+//! the same directory, `fsync`, rename). Files that grow during the run
+//! (`results.h5`, `monitors.csv`) live under `<name>.partial` until their
+//! `finish()` renames them; an interrupted run leaves only `.partial` files
+//! for those. (`series.pvd` is rewritten atomically after each addition.)
+//!
+//! All errors are returned as [`IoError`], naming the file; nothing panics on
+//! an I/O failure.
+
+pub mod atomic;
+pub mod error;
+pub mod frame;
+pub mod hdf5;
+pub mod monitors;
+pub mod pvd;
+pub mod summary;
+pub mod vtu;
+
+pub use atomic::write_atomic;
+pub use error::{IoError, Result};
+pub use frame::{Field, FieldData, Frame};
+pub use self::hdf5::ResultsFile;
+pub use monitors::MonitorCsv;
+pub use pvd::{Part, Series};
+pub use summary::{sha256_hex, write_summary};
+pub use vtu::{write_grid_vtu, write_parcels_vtu};
