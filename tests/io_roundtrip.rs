@@ -110,7 +110,8 @@ fn folder_roundtrip() {
     assert_eq!(&conn[..8], &[0, 1, 4, 3, 12, 13, 16, 15]);
     assert_eq!(f64s(&vtu_array(&grid, "Name=\"p\"")), samples[0].p);
     assert_eq!(f64s(&vtu_array(&grid, "Name=\"u_f\"")), samples[0].u_f);
-    assert!(grid.contains(r#"Name="u_f" NumberOfComponents="3""#));
+    assert!(grid.contains(r#"Name="u_f" NumberOfComponents="3" format="binary""#));
+    assert!(grid.contains(r#"Name="p" format="binary""#), "scalars omit NumberOfComponents");
     let types = vtu_array(&grid, "Name=\"types\"");
     assert!(types.len() == nx * ny * nz && types.iter().all(|&t| t == 12));
 

@@ -170,7 +170,12 @@ fn data_array(
         write_xml_escaped(w, name)?;
         w.write_all(b"\"")?;
     }
-    write!(w, " NumberOfComponents=\"{components}\" format=\"binary\">")?;
+    // Scalars omit NumberOfComponents (VTK's default of 1), so meshio
+    // returns them as 1-D arrays like VTK does.
+    if components != 1 {
+        write!(w, " NumberOfComponents=\"{components}\"")?;
+    }
+    w.write_all(b" format=\"binary\">")?;
     let mut enc = Base64::new(w);
     enc.write_all(&(n_bytes as u64).to_le_bytes())?;
     body(&mut enc)?;
