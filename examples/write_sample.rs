@@ -12,7 +12,11 @@ use std::path::PathBuf;
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let dir = PathBuf::from(std::env::args().nth(1).ok_or("usage: write_sample <dir>")?);
     std::fs::create_dir_all(&dir)?;
-    let samples = [common::Sample::new(0, 5), common::Sample::new(1, 0), common::Sample::new(2, 5)];
+    let samples = [
+        common::Sample::new(0, 5),
+        common::Sample::new(1, 0),
+        common::Sample::new(2, 5),
+    ];
     common::write_folder(&dir, &samples)?;
     let empty = dir.join("empty");
     std::fs::create_dir_all(&empty)?;

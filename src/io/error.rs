@@ -27,21 +27,32 @@ pub enum IoError {
 
 impl IoError {
     pub(crate) fn io(path: &Path, source: std::io::Error) -> Self {
-        IoError::Io { path: path.to_path_buf(), source }
+        IoError::Io {
+            path: path.to_path_buf(),
+            source,
+        }
     }
 
     pub(crate) fn hdf5(path: &Path, source: ::hdf5::Error) -> Self {
-        IoError::Hdf5 { path: path.to_path_buf(), source }
+        IoError::Hdf5 {
+            path: path.to_path_buf(),
+            source,
+        }
     }
 
     pub(crate) fn invalid(path: &Path, message: impl Into<String>) -> Self {
-        IoError::Invalid { path: path.to_path_buf(), message: message.into() }
+        IoError::Invalid {
+            path: path.to_path_buf(),
+            message: message.into(),
+        }
     }
 
     /// The file the error is about.
     pub fn path(&self) -> &Path {
         match self {
-            IoError::Io { path, .. } | IoError::Hdf5 { path, .. } | IoError::Invalid { path, .. } => path,
+            IoError::Io { path, .. }
+            | IoError::Hdf5 { path, .. }
+            | IoError::Invalid { path, .. } => path,
         }
     }
 }

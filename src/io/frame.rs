@@ -85,11 +85,17 @@ impl Frame<'_> {
     /// component, non-empty names unique within cell and within parcel data.
     /// Returns a description of the first violation.
     pub fn validate(&self) -> Result<(), String> {
-        if self.cells.iter().any(|&c| c == 0) {
-            return Err(format!("grid has zero cells along an axis: {:?}", self.cells));
+        if self.cells.contains(&0) {
+            return Err(format!(
+                "grid has zero cells along an axis: {:?}",
+                self.cells
+            ));
         }
         if self.spacing.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
-            return Err(format!("grid spacing must be finite and > 0: {:?}", self.spacing));
+            return Err(format!(
+                "grid spacing must be finite and > 0: {:?}",
+                self.spacing
+            ));
         }
         if self.origin.iter().any(|o| !o.is_finite()) {
             return Err(format!("grid origin must be finite: {:?}", self.origin));
@@ -137,9 +143,19 @@ mod tests {
             origin: [0.0; 3],
             spacing: [1.0; 3],
             cells: [2, 1, 1],
-            cell_data: vec![Field { name: "p", unit: "Pa", components: 1, data: FieldData::F64(cell) }],
+            cell_data: vec![Field {
+                name: "p",
+                unit: "Pa",
+                components: 1,
+                data: FieldData::F64(cell),
+            }],
             parcel_positions: pos,
-            parcel_data: vec![Field { name: "v", unit: "m/s", components: 3, data: FieldData::F64(vel) }],
+            parcel_data: vec![Field {
+                name: "v",
+                unit: "m/s",
+                components: 3,
+                data: FieldData::F64(vel),
+            }],
         }
     }
 

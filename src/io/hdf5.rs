@@ -13,6 +13,7 @@
 //!                         index i + nx*(j + ny*k) of the solver is kept as is)
 //!     parcels/position    [n, 3] f64 [m]
 //!     parcels/<name>      per-parcel field, shape [n] or [n, ncomp]
+//!                         (so no parcel field may be called `position`)
 //! ```
 //! Every dataset carries a string attribute `unit`. Element types: f64, u32,
 //! u64 as in the [`Frame`](super::frame::Frame). With zero parcels the
@@ -24,6 +25,11 @@
 //! closes it, `fsync`s it and renames it to `results.h5`, so the final name
 //! only ever holds a complete file. Dropping a `ResultsFile` without
 //! `finish` leaves the `.partial` file.
+//!
+//! Caveat: the HDF5 library keeps the file open and `flock`ed until
+//! `finish`, and opens it without `O_CLOEXEC`; a child process spawned in the
+//! meantime inherits the descriptor and the lock (HDF5 readers then get
+//! EAGAIN until the child exits; `HDF5_USE_FILE_LOCKING=FALSE` avoids that).
 
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
@@ -66,7 +72,14 @@ impl ResultsFile {
         str_attr(&file, "solver_version", solver_version, &partial)?;
         let frames = file.create_group("frames").map_err(h)?;
         file.flush().map_err(h)?;
-        Ok(ResultsFile { file, partial, path, frames, n_frames: 0, grid: None })
+        Ok(ResultsFile {
+            file,
+            partial,
+            path,
+            frames,
+            n_frames: 0,
+            grid: None,
+        })
     }
 
     /// The final path (`results.h5`).
@@ -85,6 +98,14 @@ impl ResultsFile {
         let p = self.partial.clone();
         frame.validate().map_err(|m| IoError::invalid(&p, m))?;
         let h = |e| IoError::hdf5(&p, e);
+        for f in frame.cell_data.iter().chain(&frame.parcel_data) {
+            if f.name.contains('/') || f.name == "." {
+                return Err(IoError::invalid(
+                    &p,
+                    format!("field name {:?} is not a valid HDF5 link name", f.name),
+                ));
+            }
+        }
         let grid = (frame.origin, frame.spacing, frame.cells);
         match self.grid {
             None => {
@@ -105,30 +126,11 @@ impl ResultsFile {
 
         let name = format!("{:06}", self.n_frames);
         let g = self.frames.create_group(&name).map_err(h)?;
-        scalar_attr(&g, "time", &frame.time, &p)?;
-        scalar_attr(&g, "step", &frame.step, &p)?;
-        str_attr(&g, "case_name", frame.case_name, &p)?;
-        str_attr(&g, "solver_version", frame.solver_version, &p)?;
-        scalar_attr(&g, "n_parcels", &(frame.n_parcels() as u64), &p)?;
-
-        let [nx, ny, nz] = frame.cells;
-        let cells = g.create_group("cells").map_err(h)?;
-        for f in &frame.cell_data {
-            field_dataset(&cells, f, &[nz, ny, nx], &p)?;
-        }
-        let parcels = g.create_group("parcels").map_err(h)?;
-        let n = frame.n_parcels();
-        let pos = parcels
-            .new_dataset::<f64>()
-            .shape([n, 3])
-            .create("position")
-            .map_err(h)?;
-        if n > 0 {
-            pos.write_raw(frame.parcel_positions.as_flattened()).map_err(h)?;
-        }
-        str_attr(&pos, "unit", "m", &p)?;
-        for f in &frame.parcel_data {
-            field_dataset(&parcels, f, &[n], &p)?;
+        if let Err(e) = write_group(&g, frame, &p) {
+            // Do not leave a half-filled group behind (best effort).
+            drop(g);
+            let _ = self.frames.unlink(&name);
+            return Err(e);
         }
         self.file.flush().map_err(h)?;
         self.n_frames += 1;
@@ -137,12 +139,50 @@ impl ResultsFile {
 
     /// Closes the file and renames `<path>.partial` to `<path>`.
     pub fn finish(self) -> Result<()> {
-        let ResultsFile { file, partial, path, frames, .. } = self;
+        let ResultsFile {
+            file,
+            partial,
+            path,
+            frames,
+            ..
+        } = self;
         drop(frames);
         file.flush().map_err(|e| IoError::hdf5(&partial, e))?;
         file.close().map_err(|e| IoError::hdf5(&partial, e))?;
         publish_partial(&partial, &path)
     }
+}
+
+/// Attributes, `cells/` and `parcels/` of one frame group.
+fn write_group(g: &Group, frame: &Frame<'_>, p: &Path) -> Result<()> {
+    let h = |e| IoError::hdf5(p, e);
+    scalar_attr(g, "time", &frame.time, p)?;
+    scalar_attr(g, "step", &frame.step, p)?;
+    str_attr(g, "case_name", frame.case_name, p)?;
+    str_attr(g, "solver_version", frame.solver_version, p)?;
+    scalar_attr(g, "n_parcels", &(frame.n_parcels() as u64), p)?;
+
+    let [nx, ny, nz] = frame.cells;
+    let cells = g.create_group("cells").map_err(h)?;
+    for f in &frame.cell_data {
+        field_dataset(&cells, f, &[nz, ny, nx], p)?;
+    }
+    let parcels = g.create_group("parcels").map_err(h)?;
+    let n = frame.n_parcels();
+    let pos = parcels
+        .new_dataset::<f64>()
+        .shape([n, 3])
+        .create("position")
+        .map_err(h)?;
+    if n > 0 {
+        pos.write_raw(frame.parcel_positions.as_flattened())
+            .map_err(h)?;
+    }
+    str_attr(&pos, "unit", "m", p)?;
+    for f in &frame.parcel_data {
+        field_dataset(&parcels, f, &[n], p)?;
+    }
+    Ok(())
 }
 
 fn field_dataset(group: &Group, f: &Field<'_>, shape: &[usize], p: &Path) -> Result<()> {
@@ -158,9 +198,19 @@ fn field_dataset(group: &Group, f: &Field<'_>, shape: &[usize], p: &Path) -> Res
     str_attr(&ds, "unit", f.unit, p)
 }
 
-fn dataset<T: H5Type>(group: &Group, name: &str, dims: Vec<usize>, data: &[T], p: &Path) -> Result<hdf5::Dataset> {
+fn dataset<T: H5Type>(
+    group: &Group,
+    name: &str,
+    dims: Vec<usize>,
+    data: &[T],
+    p: &Path,
+) -> Result<hdf5::Dataset> {
     let h = |e| IoError::hdf5(p, e);
-    let ds = group.new_dataset::<T>().shape(dims).create(name).map_err(h)?;
+    let ds = group
+        .new_dataset::<T>()
+        .shape(dims)
+        .create(name)
+        .map_err(h)?;
     if !data.is_empty() {
         ds.write_raw(data).map_err(h)?;
     }
@@ -175,7 +225,11 @@ fn str_attr(loc: &Location, name: &str, value: &str, p: &Path) -> Result<()> {
 
 fn scalar_attr<T: H5Type>(loc: &Location, name: &str, value: &T, p: &Path) -> Result<()> {
     let h = |e| IoError::hdf5(p, e);
-    loc.new_attr::<T>().create(name).map_err(h)?.write_scalar(value).map_err(h)
+    loc.new_attr::<T>()
+        .create(name)
+        .map_err(h)?
+        .write_scalar(value)
+        .map_err(h)
 }
 
 fn array_attr<T: H5Type>(loc: &Location, name: &str, value: &[T], p: &Path) -> Result<()> {

@@ -31,10 +31,10 @@ pub mod pvd;
 pub mod summary;
 pub mod vtu;
 
+pub use self::hdf5::ResultsFile;
 pub use atomic::write_atomic;
 pub use error::{IoError, Result};
 pub use frame::{Field, FieldData, Frame};
-pub use self::hdf5::ResultsFile;
 pub use monitors::MonitorCsv;
 pub use pvd::{Part, Series};
 pub use summary::{sha256_hex, write_summary};

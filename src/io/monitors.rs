@@ -43,7 +43,13 @@ impl MonitorCsv {
             push_csv_field(&mut line, &format!("{name} [{unit}]"));
         }
         line.push('\n');
-        let mut m = MonitorCsv { file, partial, path, n_columns: columns.len(), line };
+        let mut m = MonitorCsv {
+            file,
+            partial,
+            path,
+            n_columns: columns.len(),
+            line,
+        };
         m.write_line()?;
         Ok(m)
     }
@@ -58,7 +64,11 @@ impl MonitorCsv {
         if values.len() != self.n_columns {
             return Err(IoError::invalid(
                 &self.partial,
-                format!("row has {} values, header has {} columns", values.len(), self.n_columns),
+                format!(
+                    "row has {} values, header has {} columns",
+                    values.len(),
+                    self.n_columns
+                ),
             ));
         }
         self.line.clear();
@@ -82,7 +92,12 @@ impl MonitorCsv {
 
     /// `fsync`s the file and renames it to its final name.
     pub fn finish(self) -> Result<()> {
-        let MonitorCsv { file, partial, path, .. } = self;
+        let MonitorCsv {
+            file,
+            partial,
+            path,
+            ..
+        } = self;
         file.sync_all().map_err(|e| IoError::io(&partial, e))?;
         drop(file);
         publish_partial(&partial, &path)

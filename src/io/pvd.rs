@@ -54,7 +54,10 @@ impl Series {
     /// Starts an empty series at `path` and writes the (empty, valid)
     /// collection, replacing any earlier file.
     pub fn create(path: impl Into<PathBuf>) -> Result<Self> {
-        let s = Series { path: path.into(), entries: Vec::new() };
+        let s = Series {
+            path: path.into(),
+            entries: Vec::new(),
+        };
         s.rewrite()?;
         Ok(s)
     }
@@ -83,12 +86,22 @@ impl Series {
 
     fn push(&mut self, time: f64, part: Part, file: &str) -> Result<()> {
         if !time.is_finite() {
-            return Err(IoError::invalid(&self.path, format!("non-finite time {time} for {file:?}")));
+            return Err(IoError::invalid(
+                &self.path,
+                format!("non-finite time {time} for {file:?}"),
+            ));
         }
         if file.is_empty() || Path::new(file).is_absolute() {
-            return Err(IoError::invalid(&self.path, format!("entry file {file:?} must be a relative path")));
+            return Err(IoError::invalid(
+                &self.path,
+                format!("entry file {file:?} must be a relative path"),
+            ));
         }
-        self.entries.push(Entry { time, part, file: file.replace('\\', "/") });
+        self.entries.push(Entry {
+            time,
+            part,
+            file: file.replace('\\', "/"),
+        });
         Ok(())
     }
 
@@ -102,7 +115,11 @@ impl Series {
             for e in &self.entries {
                 // `{:?}` prints the shortest representation that reads back
                 // to the same f64 (exponent form for very small/large values).
-                write!(w, "    <DataSet timestep=\"{:?}\" group=\"\" part=\"{}\" file=\"", e.time, e.part as u8)?;
+                write!(
+                    w,
+                    "    <DataSet timestep=\"{:?}\" group=\"\" part=\"{}\" file=\"",
+                    e.time, e.part as u8
+                )?;
                 write_xml_escaped(w, &e.file)?;
                 w.write_all(b"\"/>\n")?;
             }
@@ -122,12 +139,18 @@ mod tests {
         let mut s = Series::create(&p).unwrap();
         let text = std::fs::read_to_string(&p).unwrap();
         assert!(text.contains("<Collection>\n  </Collection>"));
-        s.add_frame(0.0, "grid_000000.vtu", "parcels_000000.vtu").unwrap();
+        s.add_frame(0.0, "grid_000000.vtu", "parcels_000000.vtu")
+            .unwrap();
         s.add(1e-7, Part::Grid, "grid_000001.vtu").unwrap();
         let text = std::fs::read_to_string(&p).unwrap();
-        assert!(text.contains(r#"<DataSet timestep="0.0" group="" part="0" file="grid_000000.vtu"/>"#));
-        assert!(text.contains(r#"<DataSet timestep="0.0" group="" part="1" file="parcels_000000.vtu"/>"#));
-        assert!(text.contains(r#"<DataSet timestep="1e-7" group="" part="0" file="grid_000001.vtu"/>"#));
+        assert!(
+            text.contains(r#"<DataSet timestep="0.0" group="" part="0" file="grid_000000.vtu"/>"#)
+        );
+        assert!(text
+            .contains(r#"<DataSet timestep="0.0" group="" part="1" file="parcels_000000.vtu"/>"#));
+        assert!(
+            text.contains(r#"<DataSet timestep="1e-7" group="" part="0" file="grid_000001.vtu"/>"#)
+        );
         assert_eq!(s.entries().len(), 3);
         assert!(s.add(f64::NAN, Part::Grid, "x.vtu").is_err());
         assert!(s.add(1.0, Part::Grid, "/abs/x.vtu").is_err());

@@ -132,7 +132,12 @@ fn footer(w: &mut dyn Write) -> io::Result<()> {
     w.write_all(b"      </Cells>\n    </Piece>\n  </UnstructuredGrid>\n</VTKFile>\n")
 }
 
-fn cell_offsets_and_types(w: &mut dyn Write, n_cells: usize, nodes: usize, kind: u8) -> io::Result<()> {
+fn cell_offsets_and_types(
+    w: &mut dyn Write,
+    n_cells: usize,
+    nodes: usize,
+    kind: u8,
+) -> io::Result<()> {
     data_array(w, "Int64", Some("offsets"), 1, n_cells * 8, |e| {
         (1..=n_cells).try_for_each(|c| e.write_all(&((c * nodes) as i64).to_le_bytes()))
     })?;
@@ -143,15 +148,21 @@ fn cell_offsets_and_types(w: &mut dyn Write, n_cells: usize, nodes: usize, kind:
 
 fn field_array(w: &mut dyn Write, f: &Field<'_>) -> io::Result<()> {
     match f.data {
-        FieldData::F64(d) => data_array(w, "Float64", Some(f.name), f.components, d.len() * 8, |e| {
-            d.iter().try_for_each(|x| e.write_all(&x.to_le_bytes()))
-        }),
-        FieldData::U32(d) => data_array(w, "UInt32", Some(f.name), f.components, d.len() * 4, |e| {
-            d.iter().try_for_each(|x| e.write_all(&x.to_le_bytes()))
-        }),
-        FieldData::U64(d) => data_array(w, "UInt64", Some(f.name), f.components, d.len() * 8, |e| {
-            d.iter().try_for_each(|x| e.write_all(&x.to_le_bytes()))
-        }),
+        FieldData::F64(d) => {
+            data_array(w, "Float64", Some(f.name), f.components, d.len() * 8, |e| {
+                d.iter().try_for_each(|x| e.write_all(&x.to_le_bytes()))
+            })
+        }
+        FieldData::U32(d) => {
+            data_array(w, "UInt32", Some(f.name), f.components, d.len() * 4, |e| {
+                d.iter().try_for_each(|x| e.write_all(&x.to_le_bytes()))
+            })
+        }
+        FieldData::U64(d) => {
+            data_array(w, "UInt64", Some(f.name), f.components, d.len() * 8, |e| {
+                d.iter().try_for_each(|x| e.write_all(&x.to_le_bytes()))
+            })
+        }
     }
 }
 
@@ -223,7 +234,14 @@ pub(crate) struct Base64<'w> {
 
 impl<'w> Base64<'w> {
     pub(crate) fn new(out: &'w mut dyn Write) -> Self {
-        Base64 { out, pending: [0; 3], n_pending: 0, buf: [0; 1024], n_buf: 0, total: 0 }
+        Base64 {
+            out,
+            pending: [0; 3],
+            n_pending: 0,
+            buf: [0; 1024],
+            n_buf: 0,
+            total: 0,
+        }
     }
 
     fn emit(&mut self, b: [u8; 3], n: usize) -> io::Result<()> {
@@ -235,7 +253,11 @@ impl<'w> Base64<'w> {
         let q = &mut self.buf[self.n_buf..self.n_buf + 4];
         q[0] = B64[(v >> 18) as usize & 63];
         q[1] = B64[(v >> 12) as usize & 63];
-        q[2] = if n > 1 { B64[(v >> 6) as usize & 63] } else { b'=' };
+        q[2] = if n > 1 {
+            B64[(v >> 6) as usize & 63]
+        } else {
+            b'='
+        };
         q[3] = if n > 2 { B64[v as usize & 63] } else { b'=' };
         self.n_buf += 4;
         Ok(())
@@ -313,6 +335,9 @@ mod tests {
     fn xml_escape() {
         let mut out = Vec::new();
         write_xml_escaped(&mut out, "a<b>&\"c'é").unwrap();
-        assert_eq!(String::from_utf8(out).unwrap(), "a&lt;b&gt;&amp;&quot;c&apos;é");
+        assert_eq!(
+            String::from_utf8(out).unwrap(),
+            "a&lt;b&gt;&amp;&quot;c&apos;é"
+        );
     }
 }

@@ -4,12 +4,20 @@
 use std::path::Path;
 
 use cpfd::io::{
-    write_grid_vtu, write_parcels_vtu, write_summary, Field, FieldData, Frame, MonitorCsv, ResultsFile, Series,
+    write_grid_vtu, write_parcels_vtu, write_summary, Field, FieldData, Frame, MonitorCsv,
+    ResultsFile, Series,
 };
 
 pub const CELLS: [usize; 3] = [2, 3, 4];
 pub const GRID_FIELDS: [&str; 5] = ["theta_p", "theta_f", "p", "u_f", "tau_p"];
-pub const PARCEL_FIELDS: [&str; 6] = ["velocity", "diameter", "density", "species", "particles_per_parcel", "id"];
+pub const PARCEL_FIELDS: [&str; 6] = [
+    "velocity",
+    "diameter",
+    "density",
+    "species",
+    "particles_per_parcel",
+    "id",
+];
 
 /// Owned data of one sample frame.
 pub struct Sample {
@@ -44,19 +52,32 @@ impl Sample {
             u_f: (0..3 * nc).map(|i| 0.1 * i as f64 - 1.0 + s).collect(),
             tau_p: (0..nc).map(|c| (c as f64).powi(2) * 1e-3).collect(),
             positions: (0..n_parcels)
-                .map(|i| [0.01 + 0.02 * i as f64, 0.015 * (i % 3) as f64 + 0.001, 0.03 + 0.001 * s])
+                .map(|i| {
+                    [
+                        0.01 + 0.02 * i as f64,
+                        0.015 * (i % 3) as f64 + 0.001,
+                        0.03 + 0.001 * s,
+                    ]
+                })
                 .collect(),
             velocity: (0..3 * n_parcels).map(|i| -0.5 + 0.25 * i as f64).collect(),
             diameter: (0..n_parcels).map(|i| 1e-4 * (1.0 + i as f64)).collect(),
             density: vec![2500.0; n_parcels],
             species: (0..n_parcels).map(|i| (i % 2) as u32).collect(),
             particles_per_parcel: (0..n_parcels).map(|i| 1e3 + i as f64).collect(),
-            id: (0..n_parcels as u64).map(|i| 1_000_000_000_000 + i).collect(),
+            id: (0..n_parcels as u64)
+                .map(|i| 1_000_000_000_000 + i)
+                .collect(),
         }
     }
 
     pub fn frame(&self) -> Frame<'_> {
-        let f = |name, unit, components, data| Field { name, unit, components, data };
+        let f = |name, unit, components, data| Field {
+            name,
+            unit,
+            components,
+            data,
+        };
         Frame {
             time: self.time,
             step: self.step,
@@ -78,7 +99,12 @@ impl Sample {
                 f("diameter", "m", 1, FieldData::F64(&self.diameter)),
                 f("density", "kg/m^3", 1, FieldData::F64(&self.density)),
                 f("species", "1", 1, FieldData::U32(&self.species)),
-                f("particles_per_parcel", "1", 1, FieldData::F64(&self.particles_per_parcel)),
+                f(
+                    "particles_per_parcel",
+                    "1",
+                    1,
+                    FieldData::F64(&self.particles_per_parcel),
+                ),
                 f("id", "1", 1, FieldData::U64(&self.id)),
             ],
         }
@@ -90,7 +116,10 @@ impl Sample {
 pub fn write_folder(dir: &Path, samples: &[Sample]) -> cpfd::io::Result<()> {
     let mut series = Series::create(dir.join("series.pvd"))?;
     let mut h5 = ResultsFile::create(dir.join("results.h5"), "sample", "cpfd 0.1.0-test")?;
-    let mut mon = MonitorCsv::create(dir.join("monitors.csv"), &[("bed_mass", "kg"), ("p_probe", "Pa")])?;
+    let mut mon = MonitorCsv::create(
+        dir.join("monitors.csv"),
+        &[("bed_mass", "kg"), ("p_probe", "Pa")],
+    )?;
     for (i, s) in samples.iter().enumerate() {
         let frame = s.frame();
         let grid = format!("grid_{i:06}.vtu");
