@@ -117,11 +117,11 @@ fn folder_roundtrip() {
     assert_eq!(entries.len(), 6);
     for (i, s) in samples.iter().enumerate() {
         let g = format!(
-            r#"<DataSet timestep="{:?}" group="" part="0" file="grid_{i:06}.vtu"/>"#,
+            r#"<DataSet timestep="{:?}" group="" part="0" name="grid" file="grid_{i:06}.vtu"/>"#,
             s.time
         );
         let p = format!(
-            r#"<DataSet timestep="{:?}" group="" part="1" file="parcels_{i:06}.vtu"/>"#,
+            r#"<DataSet timestep="{:?}" group="" part="1" name="parcels" file="parcels_{i:06}.vtu"/>"#,
             s.time
         );
         assert_eq!(entries[2 * i].trim(), g);

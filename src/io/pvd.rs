@@ -1,23 +1,29 @@
 //! The ParaView time-series index `series.pvd`.
 //!
-//! Format (a VTK XML "Collection"):
+//! Format (a VTK XML "Collection", as ParaView's own PVD writer makes it,
+//! plus `group` and `name`):
 //! ```xml
 //! <?xml version="1.0"?>
 //! <VTKFile type="Collection" version="0.1" byte_order="LittleEndian">
 //!   <Collection>
-//!     <DataSet timestep="0" group="" part="0" file="grid_000000.vtu"/>
-//!     <DataSet timestep="0" group="" part="1" file="parcels_000000.vtu"/>
+//!     <DataSet timestep="0.0" group="" part="0" name="grid" file="grid_000000.vtu"/>
+//!     <DataSet timestep="0.0" group="" part="1" name="parcels" file="parcels_000000.vtu"/>
 //!   </Collection>
 //! </VTKFile>
 //! ```
-//! ParaView's PVD reader groups entries by `timestep`; entries with the same
-//! time and different `part` become blocks of one multiblock data set
-//! (block 0 the grid, block 1 the parcels). All entries share the empty
-//! `group` (a non-empty group would split them into separate time series
-//! whose blocks are unioned anyway). `file` is relative to the `.pvd`
-//! file's directory. The file is rewritten atomically after every addition,
-//! so it is always complete and lists only files that were already written
-//! (add an entry only after its `.vtu` has been written).
+//! ParaView's PVD reader offers the distinct `timestep` values (parsed with
+//! `strtod`) as the time steps; for one time it selects the entries whose
+//! `timestep` *string* equals it and makes each a block of a multiblock, in
+//! file order, named by `name` (block 0 the grid, block 1 the parcels). So
+//! the grid and parcels entries of one time are written with the identical
+//! time string (Rust's shortest round-trip `{:?}` form). `part` (0 grid,
+//! 1 parcels, as ParaView numbers the inputs of its writer) and `group=""`
+//! are informative for other readers; pyvista reads `part`. `file` is
+//! relative to the `.pvd` file's directory.
+//!
+//! The file is rewritten atomically after every addition, so it is always
+//! complete and lists only files that were already written (add an entry
+//! only after its `.vtu` has been written).
 
 use std::path::{Path, PathBuf};
 
@@ -32,6 +38,16 @@ pub enum Part {
     Grid = 0,
     /// `part="1"`: the parcels `.vtu`.
     Parcels = 1,
+}
+
+impl Part {
+    /// The block name written as the `name` attribute.
+    pub fn name(self) -> &'static str {
+        match self {
+            Part::Grid => "grid",
+            Part::Parcels => "parcels",
+        }
+    }
 }
 
 /// One `DataSet` entry of the collection.
@@ -117,8 +133,10 @@ impl Series {
                 // to the same f64 (exponent form for very small/large values).
                 write!(
                     w,
-                    "    <DataSet timestep=\"{:?}\" group=\"\" part=\"{}\" file=\"",
-                    e.time, e.part as u8
+                    "    <DataSet timestep=\"{:?}\" group=\"\" part=\"{}\" name=\"{}\" file=\"",
+                    e.time,
+                    e.part as u8,
+                    e.part.name()
                 )?;
                 write_xml_escaped(w, &e.file)?;
                 w.write_all(b"\"/>\n")?;
@@ -143,14 +161,14 @@ mod tests {
             .unwrap();
         s.add(1e-7, Part::Grid, "grid_000001.vtu").unwrap();
         let text = std::fs::read_to_string(&p).unwrap();
-        assert!(
-            text.contains(r#"<DataSet timestep="0.0" group="" part="0" file="grid_000000.vtu"/>"#)
-        );
+        assert!(text.contains(
+            r#"<DataSet timestep="0.0" group="" part="0" name="grid" file="grid_000000.vtu"/>"#
+        ));
         assert!(text
-            .contains(r#"<DataSet timestep="0.0" group="" part="1" file="parcels_000000.vtu"/>"#));
-        assert!(
-            text.contains(r#"<DataSet timestep="1e-7" group="" part="0" file="grid_000001.vtu"/>"#)
-        );
+            .contains(r#"<DataSet timestep="0.0" group="" part="1" name="parcels" file="parcels_000000.vtu"/>"#));
+        assert!(text.contains(
+            r#"<DataSet timestep="1e-7" group="" part="0" name="grid" file="grid_000001.vtu"/>"#
+        ));
         assert_eq!(s.entries().len(), 3);
         assert!(s.add(f64::NAN, Part::Grid, "x.vtu").is_err());
         assert!(s.add(1.0, Part::Grid, "/abs/x.vtu").is_err());
