@@ -1,0 +1,278 @@
+//! The file format: serde structures mirroring the TOML text one to one.
+//! Nothing here is validated beyond types; see `validate.rs`.
+
+use serde::de::{self, Deserializer, Visitor};
+use serde::Deserialize;
+use std::fmt;
+
+/// A dimensional value as written: a bare SI number or a "number unit" string.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Quantity {
+    Number(f64),
+    Text(String),
+}
+
+impl<'de> Deserialize<'de> for Quantity {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = Quantity;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("a number in SI units or a string \"<number> <unit>\"")
+            }
+            fn visit_f64<E: de::Error>(self, v: f64) -> Result<Quantity, E> {
+                Ok(Quantity::Number(v))
+            }
+            fn visit_i64<E: de::Error>(self, v: i64) -> Result<Quantity, E> {
+                Ok(Quantity::Number(v as f64))
+            }
+            fn visit_u64<E: de::Error>(self, v: u64) -> Result<Quantity, E> {
+                Ok(Quantity::Number(v as f64))
+            }
+            fn visit_str<E: de::Error>(self, v: &str) -> Result<Quantity, E> {
+                Ok(Quantity::Text(v.to_string()))
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+pub type QVec = [Quantity; 3];
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawCase {
+    /// Checked before deserialisation (see `parse_case`); kept so that
+    /// `deny_unknown_fields` accepts the key.
+    #[allow(dead_code)]
+    pub version: i64,
+    pub name: Option<String>,
+    pub seed: Option<u64>,
+    pub gravity: QVec,
+    pub domain: RawDomain,
+    #[serde(default)]
+    pub boundaries: RawBoundaries,
+    pub fluid: Option<RawFluid>,
+    #[serde(default)]
+    pub species: Vec<RawSpecies>,
+    #[serde(default)]
+    pub fill: Vec<RawFill>,
+    pub drag: Option<RawDrag>,
+    pub stress: Option<RawStress>,
+    pub walls: Option<RawWalls>,
+    #[serde(default)]
+    pub solid: Vec<RawShape>,
+    pub time: RawTime,
+    pub output: Option<RawOutput>,
+    #[serde(default)]
+    pub monitor: Vec<RawMonitor>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawDomain {
+    pub origin: Option<QVec>,
+    pub size: QVec,
+    pub cells: [i64; 3],
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawBoundaries {
+    pub x_low: Option<RawBoundary>,
+    pub x_high: Option<RawBoundary>,
+    pub y_low: Option<RawBoundary>,
+    pub y_high: Option<RawBoundary>,
+    pub z_low: Option<RawBoundary>,
+    pub z_high: Option<RawBoundary>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum RawBoundary {
+    Wall,
+    Periodic,
+    PressureOutlet { pressure: Quantity },
+    VelocityInlet { velocity: Quantity },
+}
+
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RawWallSlip {
+    NoSlip,
+    FreeSlip,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawFluid {
+    pub density: Quantity,
+    pub viscosity: Quantity,
+    pub initial_velocity: Option<QVec>,
+    pub wall_slip: Option<RawWallSlip>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawSpecies {
+    pub name: String,
+    pub density: Quantity,
+    pub size: RawSize,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RawBasis {
+    Number,
+    Volume,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(tag = "distribution", rename_all = "snake_case", deny_unknown_fields)]
+pub enum RawSize {
+    Fixed {
+        diameter: Quantity,
+    },
+    Uniform {
+        min: Quantity,
+        max: Quantity,
+        basis: Option<RawBasis>,
+    },
+    Normal {
+        mean: Quantity,
+        std_dev: Quantity,
+        min: Quantity,
+        max: Quantity,
+        basis: Option<RawBasis>,
+    },
+    LogNormal {
+        median: Quantity,
+        geometric_std: f64,
+        min: Quantity,
+        max: Quantity,
+        basis: Option<RawBasis>,
+    },
+    Sieve {
+        /// `[diameter, fraction finer]` pairs.
+        points: Vec<(Quantity, f64)>,
+        basis: Option<RawBasis>,
+    },
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(tag = "shape", rename_all = "snake_case", deny_unknown_fields)]
+pub enum RawShape {
+    Box { min: QVec, max: QVec },
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawFill {
+    pub species: String,
+    pub region: RawShape,
+    pub volume_fraction: f64,
+    pub velocity: Option<QVec>,
+    pub parcels_per_cell: Option<f64>,
+    pub particles_per_parcel: Option<f64>,
+    pub tag: Option<u32>,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RawHindrance {
+    GidaspowEttehadieh,
+    RichardsonZaki,
+    BarneaMizrahi,
+    None,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawDrag {
+    pub hindrance: Option<RawHindrance>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawStress {
+    pub ps: Quantity,
+    pub beta: f64,
+    pub theta_cp: f64,
+    pub epsilon: f64,
+    pub restitution: f64,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawWalls {
+    pub normal_restitution: f64,
+    pub tangential_restitution: f64,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawTime {
+    pub end: Quantity,
+    pub max_dt: Quantity,
+    pub cfl_fluid: Option<f64>,
+    pub cfl_parcel: Option<f64>,
+    pub cfl_packing: Option<f64>,
+    pub pressure_tolerance: Option<f64>,
+    pub pressure_max_iterations: Option<i64>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawOutput {
+    pub interval: Option<Quantity>,
+    pub monitor_interval: Option<Quantity>,
+    pub vtu: Option<bool>,
+    pub hdf5: Option<bool>,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RawAxis {
+    X,
+    Y,
+    Z,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum RawMonitor {
+    SolidsMass {
+        name: String,
+        min: QVec,
+        max: QVec,
+        species: Option<String>,
+    },
+    SolidsFlux {
+        name: String,
+        axis: RawAxis,
+        position: Quantity,
+        species: Option<String>,
+    },
+    Pressure {
+        name: String,
+        point: QVec,
+    },
+    VolumeFractionLine {
+        name: String,
+        start: QVec,
+        end: QVec,
+        points: i64,
+        species: Option<String>,
+    },
+}
+
+impl RawMonitor {
+    pub fn name(&self) -> &str {
+        match self {
+            RawMonitor::SolidsMass { name, .. }
+            | RawMonitor::SolidsFlux { name, .. }
+            | RawMonitor::Pressure { name, .. }
+            | RawMonitor::VolumeFractionLine { name, .. } => name,
+        }
+    }
+}
