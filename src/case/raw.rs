@@ -90,8 +90,10 @@ pub struct RawBoundaries {
 #[derive(Debug, Deserialize)]
 #[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
 pub enum RawBoundary {
-    Wall,
-    Periodic,
+    // Empty struct variants (not unit variants) so that extra keys are
+    // rejected: serde ignores extra keys of unit variants of tagged enums.
+    Wall {},
+    Periodic {},
     PressureOutlet { pressure: Quantity },
     VelocityInlet { velocity: Quantity },
 }

@@ -212,8 +212,8 @@ pub fn build_scene(src: &Source, raw: RawCase) -> R<Scene> {
             let (rb, key) = faces[a][s];
             let p = bp.k(key);
             boundaries[a][s] = match rb {
-                None | Some(RawBoundary::Wall) => Boundary::Wall,
-                Some(RawBoundary::Periodic) => Boundary::Periodic,
+                None | Some(RawBoundary::Wall {}) => Boundary::Wall,
+                Some(RawBoundary::Periodic {}) => Boundary::Periodic,
                 Some(RawBoundary::PressureOutlet { pressure }) => {
                     Boundary::PressureOutlet { pressure: c.q(&p.k("pressure"), pressure, Dimension::Pressure)? }
                 }

@@ -1,0 +1,98 @@
+//! Every file in tests/bad_cases/ starts with `# expect: <substring>`; parsing
+//! it must fail with an error whose Display contains that substring. Every
+//! file in cases/ must parse.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+
+fn toml_files(dir: &Path) -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = fs::read_dir(dir)
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn bad_cases_fail_with_the_expected_message() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/bad_cases");
+    let files = toml_files(&dir);
+    assert!(files.len() >= 15, "only {} bad cases", files.len());
+    let mut failures = Vec::new();
+    for f in &files {
+        let text = fs::read_to_string(f).unwrap();
+        let expect = text
+            .lines()
+            .next()
+            .and_then(|l| l.strip_prefix("# expect:"))
+            .unwrap_or_else(|| panic!("{}: first line must be `# expect: ...`", f.display()))
+            .trim()
+            .to_string();
+        match cpfd::case::load_case(f) {
+            Ok(_) => failures.push(format!("{}: parsed, but expected an error containing {expect:?}", f.display())),
+            Err(e) => {
+                let msg = e.to_string();
+                if !msg.contains(&expect) {
+                    failures.push(format!("{}: expected {expect:?} in:\n{msg}", f.display()));
+                }
+                // Every error names the file and, except I/O errors, a line.
+                assert!(msg.starts_with(&f.display().to_string()), "{msg}");
+                assert!(e.line.is_some(), "{}: no line in {msg}", f.display());
+            }
+        }
+    }
+    assert!(failures.is_empty(), "\n{}", failures.join("\n\n"));
+}
+
+#[test]
+fn every_case_in_cases_parses() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases");
+    let files = toml_files(&dir);
+    assert!(!files.is_empty());
+    for f in files {
+        let (scene, text) = cpfd::case::load_case(&f).unwrap_or_else(|e| panic!("{e}"));
+        assert!(!text.is_empty());
+        assert!(!scene.name.is_empty());
+    }
+}
+
+#[test]
+fn missing_file_is_a_case_error() {
+    let e = cpfd::case::load_case(Path::new("/nonexistent/dir/case.toml")).unwrap_err();
+    assert_eq!(e.kind, cpfd::case::CaseErrorKind::Io);
+    let m = e.to_string();
+    assert!(m.contains("/nonexistent/dir/case.toml") && m.contains("cannot read"), "{m}");
+}
+
+/// The example blocks of docs/case-format.md: every ```toml block parses
+/// (blocks marked ```toml fragment are skipped).
+#[test]
+fn docs_examples_parse() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/case-format.md");
+    let doc = fs::read_to_string(&path).unwrap();
+    let mut blocks = Vec::new();
+    let mut cur: Option<(usize, String)> = None;
+    for (n, line) in doc.lines().enumerate() {
+        let t = line.trim();
+        match &mut cur {
+            None if t == "```toml" => cur = Some((n + 1, String::new())),
+            Some((start, body)) if t == "```" => {
+                blocks.push((*start, std::mem::take(body)));
+                cur = None;
+            }
+            Some((_, body)) => {
+                body.push_str(line);
+                body.push('\n');
+            }
+            None => {}
+        }
+    }
+    assert!(cur.is_none(), "unterminated ```toml block");
+    assert!(blocks.len() >= 3, "only {} complete toml blocks", blocks.len());
+    for (line, text) in blocks {
+        let src = format!("docs/case-format.md (block at line {line})");
+        cpfd::case::parse_case(&text, &src).unwrap_or_else(|e| panic!("{e}"));
+    }
+}
