@@ -91,8 +91,12 @@ fn docs_examples_parse() {
     }
     assert!(cur.is_none(), "unterminated ```toml block");
     assert!(blocks.len() >= 3, "only {} complete toml blocks", blocks.len());
+    let mut scenes = Vec::new();
     for (line, text) in blocks {
         let src = format!("docs/case-format.md (block at line {line})");
-        cpfd::case::parse_case(&text, &src).unwrap_or_else(|e| panic!("{e}"));
+        scenes.push(cpfd::case::parse_case(&text, &src).unwrap_or_else(|e| panic!("{e}")));
     }
+    // The complete example is the default case, without its comments.
+    let (default, _) = cpfd::case::load_case(&Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/settling_mono.toml")).unwrap();
+    assert_eq!(scenes[0], default, "docs' complete example differs from cases/settling_mono.toml");
 }
