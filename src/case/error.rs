@@ -349,11 +349,145 @@ impl<'a> Source<'a> {
                 path.push(Seg::Key(q));
             }
         }
+        // Inside internally tagged tables (boundaries, sizes, regions,
+        // monitors) serde reports type errors at the enclosing table: find
+        // the one leaf under it that holds the offending value.
+        if message.starts_with("invalid type:") || message.starts_with("invalid value:") {
+            if let (Some(doc), Some(unexpected)) = (&self.doc, unexpected_value(&message)) {
+                let mut hits = Vec::new();
+                if let Some(node) = lookup(doc, &path) {
+                    collect_matches(node, &unexpected, &mut path.clone(), &mut hits);
+                }
+                if hits.len() == 1 {
+                    if let Some((p, s)) = hits.pop() {
+                        path = p;
+                        refined_span = s;
+                    }
+                }
+            }
+        }
         let mut e = self.base(CaseErrorKind::Schema, message);
         if !path.is_empty() {
             e.key = Some(path_string(&path));
         }
         let is_value = !e.message.starts_with("missing field") && !e.message.starts_with("unknown field");
         self.with_span(e, refined_span, is_value)
+    }
+}
+
+/// The value a serde "invalid type/value" message complains about.
+#[derive(Debug, PartialEq)]
+enum Unexpected {
+    Str(String),
+    Int(i64),
+    Float(f64),
+    Bool(bool),
+}
+
+fn unexpected_value(message: &str) -> Option<Unexpected> {
+    let rest = message.split_once(": ")?.1;
+    let rest = rest.rsplit_once(", expected").map(|x| x.0).unwrap_or(rest);
+    if let Some(s) = rest.strip_prefix("string \"") {
+        return Some(Unexpected::Str(s.strip_suffix('"')?.to_string()));
+    }
+    let tick = |p: &str| rest.strip_prefix(p).and_then(|x| x.strip_prefix('`')).and_then(|x| x.strip_suffix('`'));
+    if let Some(v) = tick("integer ") {
+        return v.parse().ok().map(Unexpected::Int);
+    }
+    if let Some(v) = tick("floating point ") {
+        return v.parse().ok().map(Unexpected::Float);
+    }
+    if let Some(v) = tick("boolean ") {
+        return v.parse().ok().map(Unexpected::Bool);
+    }
+    None
+}
+
+#[derive(Clone, Copy)]
+enum NodeRef<'b> {
+    Item(&'b Item),
+    Table(&'b Table),
+    Value(&'b Value),
+}
+
+fn lookup<'b>(doc: &'b ImDocument<&str>, path: &[Seg]) -> Option<NodeRef<'b>> {
+    let mut node = NodeRef::Table(doc.as_table());
+    for seg in path {
+        node = match (node, seg) {
+            (NodeRef::Table(t) | NodeRef::Item(Item::Table(t)), Seg::Key(k)) => NodeRef::Item(t.get(k)?),
+            (NodeRef::Item(Item::ArrayOfTables(a)), Seg::Index(i)) => NodeRef::Table(a.get(*i)?),
+            (NodeRef::Item(Item::Value(v)) | NodeRef::Value(v), s) => match (v, s) {
+                (Value::Array(a), Seg::Index(i)) => NodeRef::Value(a.get(*i)?),
+                (Value::InlineTable(t), Seg::Key(k)) => NodeRef::Value(t.get(k)?),
+                _ => return None,
+            },
+            _ => return None,
+        };
+    }
+    Some(node)
+}
+
+fn value_matches(v: &Value, u: &Unexpected) -> bool {
+    match (v, u) {
+        (Value::String(s), Unexpected::Str(x)) => s.value() == x,
+        (Value::Integer(n), Unexpected::Int(x)) => n.value() == x,
+        (Value::Float(f), Unexpected::Float(x)) => f.value() == x,
+        (Value::Boolean(b), Unexpected::Bool(x)) => b.value() == x,
+        _ => false,
+    }
+}
+
+fn collect_in_value(v: &Value, u: &Unexpected, path: &mut Vec<Seg>, hits: &mut Vec<(Vec<Seg>, Option<Range<usize>>)>) {
+    match v {
+        Value::Array(a) => {
+            for (i, x) in a.iter().enumerate() {
+                path.push(Seg::Index(i));
+                collect_in_value(x, u, path, hits);
+                path.pop();
+            }
+        }
+        Value::InlineTable(t) => {
+            for (k, x) in t.iter() {
+                path.push(Seg::Key(k.to_string()));
+                collect_in_value(x, u, path, hits);
+                path.pop();
+            }
+        }
+        leaf => {
+            if value_matches(leaf, u) {
+                hits.push((path.clone(), leaf.span()));
+            }
+        }
+    }
+}
+
+fn collect_in_table(t: &Table, u: &Unexpected, path: &mut Vec<Seg>, hits: &mut Vec<(Vec<Seg>, Option<Range<usize>>)>) {
+    for (k, item) in t.iter() {
+        path.push(Seg::Key(k.to_string()));
+        collect_in_item(item, u, path, hits);
+        path.pop();
+    }
+}
+
+fn collect_in_item(item: &Item, u: &Unexpected, path: &mut Vec<Seg>, hits: &mut Vec<(Vec<Seg>, Option<Range<usize>>)>) {
+    match item {
+        Item::None => {}
+        Item::Table(t) => collect_in_table(t, u, path, hits),
+        Item::ArrayOfTables(a) => {
+            for (i, t) in a.iter().enumerate() {
+                path.push(Seg::Index(i));
+                collect_in_table(t, u, path, hits);
+                path.pop();
+            }
+        }
+        Item::Value(v) => collect_in_value(v, u, path, hits),
+    }
+}
+
+fn collect_matches(node: NodeRef, u: &Unexpected, path: &mut Vec<Seg>, hits: &mut Vec<(Vec<Seg>, Option<Range<usize>>)>) {
+    match node {
+        NodeRef::Item(i) => collect_in_item(i, u, path, hits),
+        NodeRef::Table(t) => collect_in_table(t, u, path, hits),
+        NodeRef::Value(v) => collect_in_value(v, u, path, hits),
     }
 }

@@ -394,3 +394,43 @@ fn never_panics_on_odd_input() {
         let _ = parse_case(&full[..i], "prefix.toml");
     }
 }
+
+#[test]
+fn type_errors_inside_tagged_tables_name_the_key() {
+    let text = with_particles(
+        "[[monitor]]\nname = \"l\"\ntype = \"volume_fraction_line\"\nstart = [0, 0, 0]\nend = [0, 0, 0.1]\npoints = \"forty\"\n",
+    );
+    assert_err(&text, &["`monitor[0].points` = \"forty\"", "invalid type"]);
+    let text = with("[boundaries]\nz_high = { type = \"pressure_outlet\", pressure = true }\n");
+    assert_err(&text, &["`boundaries.z_high.pressure` = true", "invalid type: boolean"]);
+}
+
+mod fuzz {
+    use super::*;
+    use proptest::prelude::*;
+
+    const FULL: &str = include_str!("../../cases/settling_mono.toml");
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 300, ..ProptestConfig::default() })]
+
+        #[test]
+        fn arbitrary_text_never_panics(t in "\\PC{0,200}") {
+            let _ = parse_case(&t, "fuzz.toml");
+        }
+
+        #[test]
+        fn mutated_case_never_panics(pos in 0usize..FULL.len(), len in 0usize..12, rep in "[ -~µ]{0,6}") {
+            let mut s = FULL.to_string();
+            let mut a = pos.min(s.len());
+            while !s.is_char_boundary(a) { a -= 1; }
+            let mut b = (a + len).min(s.len());
+            while !s.is_char_boundary(b) { b -= 1; }
+            s.replace_range(a..b, &rep);
+            if let Err(e) = parse_case(&s, "fuzz.toml") {
+                let m = e.to_string();
+                prop_assert!(m.starts_with("fuzz.toml"), "{}", m);
+            }
+        }
+    }
+}
