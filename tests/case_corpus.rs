@@ -31,7 +31,10 @@ fn bad_cases_fail_with_the_expected_message() {
             .trim()
             .to_string();
         match cpfd::case::load_case(f) {
-            Ok(_) => failures.push(format!("{}: parsed, but expected an error containing {expect:?}", f.display())),
+            Ok(_) => failures.push(format!(
+                "{}: parsed, but expected an error containing {expect:?}",
+                f.display()
+            )),
             Err(e) => {
                 let msg = e.to_string();
                 if !msg.contains(&expect) {
@@ -63,7 +66,10 @@ fn missing_file_is_a_case_error() {
     let e = cpfd::case::load_case(Path::new("/nonexistent/dir/case.toml")).unwrap_err();
     assert_eq!(e.kind, cpfd::case::CaseErrorKind::Io);
     let m = e.to_string();
-    assert!(m.contains("/nonexistent/dir/case.toml") && m.contains("cannot read"), "{m}");
+    assert!(
+        m.contains("/nonexistent/dir/case.toml") && m.contains("cannot read"),
+        "{m}"
+    );
 }
 
 /// The example blocks of docs/case-format.md: every ```toml block parses
@@ -90,13 +96,23 @@ fn docs_examples_parse() {
         }
     }
     assert!(cur.is_none(), "unterminated ```toml block");
-    assert!(blocks.len() >= 3, "only {} complete toml blocks", blocks.len());
+    assert!(
+        blocks.len() >= 3,
+        "only {} complete toml blocks",
+        blocks.len()
+    );
     let mut scenes = Vec::new();
     for (line, text) in blocks {
         let src = format!("docs/case-format.md (block at line {line})");
         scenes.push(cpfd::case::parse_case(&text, &src).unwrap_or_else(|e| panic!("{e}")));
     }
     // The complete example is the default case, without its comments.
-    let (default, _) = cpfd::case::load_case(&Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/settling_mono.toml")).unwrap();
-    assert_eq!(scenes[0], default, "docs' complete example differs from cases/settling_mono.toml");
+    let (default, _) = cpfd::case::load_case(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/settling_mono.toml"),
+    )
+    .unwrap();
+    assert_eq!(
+        scenes[0], default,
+        "docs' complete example differs from cases/settling_mono.toml"
+    );
 }

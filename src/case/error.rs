@@ -264,7 +264,10 @@ impl<'a> Source<'a> {
 
     /// Short source text at a span (for the "bad value").
     fn text_at(&self, span: &Range<usize>) -> Option<String> {
-        let s = self.text.get(span.start..span.end.min(self.text.len()))?.trim();
+        let s = self
+            .text
+            .get(span.start..span.end.min(self.text.len()))?
+            .trim();
         if s.is_empty() || s.contains('\n') || s.starts_with('[') && s.len() > 60 {
             return None;
         }
@@ -303,7 +306,12 @@ impl<'a> Source<'a> {
     }
 
     /// An error at a byte span, with no key known.
-    pub fn at_span(&self, kind: CaseErrorKind, span: Option<Range<usize>>, message: String) -> CaseError {
+    pub fn at_span(
+        &self,
+        kind: CaseErrorKind,
+        span: Option<Range<usize>>,
+        message: String,
+    ) -> CaseError {
         let e = self.base(kind, message);
         self.with_span(e, span, false)
     }
@@ -322,7 +330,7 @@ impl<'a> Source<'a> {
 
     /// Convert a deserialisation error (which carries a byte span) into a
     /// `CaseError` naming the key path found at that span.
-    pub fn from_de(&self, err: &toml::de::Error) -> CaseError {
+    pub fn de_error(&self, err: &toml::de::Error) -> CaseError {
         let message = err.message().trim().to_string();
         let span = err.span();
         let mut path = Vec::new();
@@ -370,7 +378,8 @@ impl<'a> Source<'a> {
         if !path.is_empty() {
             e.key = Some(path_string(&path));
         }
-        let is_value = !e.message.starts_with("missing field") && !e.message.starts_with("unknown field");
+        let is_value =
+            !e.message.starts_with("missing field") && !e.message.starts_with("unknown field");
         self.with_span(e, refined_span, is_value)
     }
 }
@@ -390,7 +399,11 @@ fn unexpected_value(message: &str) -> Option<Unexpected> {
     if let Some(s) = rest.strip_prefix("string \"") {
         return Some(Unexpected::Str(s.strip_suffix('"')?.to_string()));
     }
-    let tick = |p: &str| rest.strip_prefix(p).and_then(|x| x.strip_prefix('`')).and_then(|x| x.strip_suffix('`'));
+    let tick = |p: &str| {
+        rest.strip_prefix(p)
+            .and_then(|x| x.strip_prefix('`'))
+            .and_then(|x| x.strip_suffix('`'))
+    };
     if let Some(v) = tick("integer ") {
         return v.parse().ok().map(Unexpected::Int);
     }
@@ -414,7 +427,9 @@ fn lookup<'b>(doc: &'b ImDocument<&str>, path: &[Seg]) -> Option<NodeRef<'b>> {
     let mut node = NodeRef::Table(doc.as_table());
     for seg in path {
         node = match (node, seg) {
-            (NodeRef::Table(t) | NodeRef::Item(Item::Table(t)), Seg::Key(k)) => NodeRef::Item(t.get(k)?),
+            (NodeRef::Table(t) | NodeRef::Item(Item::Table(t)), Seg::Key(k)) => {
+                NodeRef::Item(t.get(k)?)
+            }
             (NodeRef::Item(Item::ArrayOfTables(a)), Seg::Index(i)) => NodeRef::Table(a.get(*i)?),
             (NodeRef::Item(Item::Value(v)) | NodeRef::Value(v), s) => match (v, s) {
                 (Value::Array(a), Seg::Index(i)) => NodeRef::Value(a.get(*i)?),
@@ -437,7 +452,12 @@ fn value_matches(v: &Value, u: &Unexpected) -> bool {
     }
 }
 
-fn collect_in_value(v: &Value, u: &Unexpected, path: &mut Vec<Seg>, hits: &mut Vec<(Vec<Seg>, Option<Range<usize>>)>) {
+fn collect_in_value(
+    v: &Value,
+    u: &Unexpected,
+    path: &mut Vec<Seg>,
+    hits: &mut Vec<(Vec<Seg>, Option<Range<usize>>)>,
+) {
     match v {
         Value::Array(a) => {
             for (i, x) in a.iter().enumerate() {
@@ -461,7 +481,12 @@ fn collect_in_value(v: &Value, u: &Unexpected, path: &mut Vec<Seg>, hits: &mut V
     }
 }
 
-fn collect_in_table(t: &Table, u: &Unexpected, path: &mut Vec<Seg>, hits: &mut Vec<(Vec<Seg>, Option<Range<usize>>)>) {
+fn collect_in_table(
+    t: &Table,
+    u: &Unexpected,
+    path: &mut Vec<Seg>,
+    hits: &mut Vec<(Vec<Seg>, Option<Range<usize>>)>,
+) {
     for (k, item) in t.iter() {
         path.push(Seg::Key(k.to_string()));
         collect_in_item(item, u, path, hits);
@@ -469,7 +494,12 @@ fn collect_in_table(t: &Table, u: &Unexpected, path: &mut Vec<Seg>, hits: &mut V
     }
 }
 
-fn collect_in_item(item: &Item, u: &Unexpected, path: &mut Vec<Seg>, hits: &mut Vec<(Vec<Seg>, Option<Range<usize>>)>) {
+fn collect_in_item(
+    item: &Item,
+    u: &Unexpected,
+    path: &mut Vec<Seg>,
+    hits: &mut Vec<(Vec<Seg>, Option<Range<usize>>)>,
+) {
     match item {
         Item::None => {}
         Item::Table(t) => collect_in_table(t, u, path, hits),
@@ -484,7 +514,12 @@ fn collect_in_item(item: &Item, u: &Unexpected, path: &mut Vec<Seg>, hits: &mut 
     }
 }
 
-fn collect_matches(node: NodeRef, u: &Unexpected, path: &mut Vec<Seg>, hits: &mut Vec<(Vec<Seg>, Option<Range<usize>>)>) {
+fn collect_matches(
+    node: NodeRef,
+    u: &Unexpected,
+    path: &mut Vec<Seg>,
+    hits: &mut Vec<(Vec<Seg>, Option<Range<usize>>)>,
+) {
     match node {
         NodeRef::Item(i) => collect_in_item(i, u, path, hits),
         NodeRef::Table(t) => collect_in_table(t, u, path, hits),

@@ -20,6 +20,10 @@
 //! assert_eq!(scene.name, "mini");
 //! ```
 
+// CaseError is large (it carries location, key, value and snippet) but only
+// on the cold error path; boxing it would not pay.
+#![allow(clippy::result_large_err)]
+
 mod error;
 mod raw;
 pub mod units;
@@ -36,7 +40,11 @@ use error::{Seg, Source};
 pub const SUPPORTED_VERSIONS: &[i64] = &[1];
 
 fn supported() -> String {
-    SUPPORTED_VERSIONS.iter().map(|v| v.to_string()).collect::<Vec<_>>().join(", ")
+    SUPPORTED_VERSIONS
+        .iter()
+        .map(|v| v.to_string())
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// Parse and validate case text. `source` names the text in error messages
@@ -46,7 +54,11 @@ pub fn parse_case(text: &str, source: &str) -> Result<Scene, CaseError> {
     let doc = match toml_edit::ImDocument::parse(text) {
         Ok(d) => d,
         Err(e) => {
-            let src = Source { file: source, text, doc: None };
+            let src = Source {
+                file: source,
+                text,
+                doc: None,
+            };
             return Err(src.at_span(
                 CaseErrorKind::Syntax,
                 e.span(),
@@ -54,7 +66,11 @@ pub fn parse_case(text: &str, source: &str) -> Result<Scene, CaseError> {
             ));
         }
     };
-    let src = Source { file: source, text, doc: Some(doc) };
+    let src = Source {
+        file: source,
+        text,
+        doc: Some(doc),
+    };
 
     // 2. Version, before anything else: other versions may have other keys.
     let version_path = [Seg::Key("version".into())];
@@ -64,7 +80,10 @@ pub fn parse_case(text: &str, source: &str) -> Result<Scene, CaseError> {
             return Err(src.at_path(
                 CaseErrorKind::Version,
                 &version_path,
-                format!("missing schema version: add `version = 1` at the top; supported versions: {}", supported()),
+                format!(
+                    "missing schema version: add `version = 1` at the top; supported versions: {}",
+                    supported()
+                ),
             ))
         }
         Some(item) => match item.as_integer() {
@@ -73,14 +92,17 @@ pub fn parse_case(text: &str, source: &str) -> Result<Scene, CaseError> {
                 return Err(src.at_path(
                     CaseErrorKind::Version,
                     &version_path,
-                    format!("unsupported schema version; supported versions: {}", supported()),
+                    format!(
+                        "unsupported schema version; supported versions: {}",
+                        supported()
+                    ),
                 ))
             }
         },
     }
 
     // 3. Types, unknown keys, enum choices.
-    let raw: raw::RawCase = toml::from_str(text).map_err(|e| src.from_de(&e))?;
+    let raw: raw::RawCase = toml::from_str(text).map_err(|e| src.de_error(&e))?;
 
     // 4. Units and physics.
     validate::build_scene(&src, raw)

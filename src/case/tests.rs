@@ -59,12 +59,27 @@ fn minimal_case_and_defaults() {
     assert_eq!(s.name, "test");
     assert_eq!(s.seed, 1);
     assert_eq!(s.gravity, [0.0, 0.0, -9.81]);
-    assert_eq!(s.grid, GridSpec { origin: [0.0; 3], size: [0.02, 0.02, 0.1], cells: [4, 4, 20] });
+    assert_eq!(
+        s.grid,
+        GridSpec {
+            origin: [0.0; 3],
+            size: [0.02, 0.02, 0.1],
+            cells: [4, 4, 20]
+        }
+    );
     assert_eq!(s.boundaries, [[Boundary::Wall; 2]; 3]);
     assert!(s.fluid.is_none() && s.stress.is_none());
-    assert!(s.species.is_empty() && s.fills.is_empty() && s.solids.is_empty() && s.monitors.is_empty());
+    assert!(
+        s.species.is_empty() && s.fills.is_empty() && s.solids.is_empty() && s.monitors.is_empty()
+    );
     assert_eq!(s.drag.hindrance, Hindrance::GidaspowEttehadieh);
-    assert_eq!(s.walls, WallSpec { normal_restitution: 1.0, tangential_restitution: 1.0 });
+    assert_eq!(
+        s.walls,
+        WallSpec {
+            normal_restitution: 1.0,
+            tangential_restitution: 1.0
+        }
+    );
     assert_eq!(
         s.time,
         TimeSpec {
@@ -77,41 +92,94 @@ fn minimal_case_and_defaults() {
             pressure_max_iterations: 2000
         }
     );
-    assert_eq!(s.output, OutputSpec { interval: None, monitor_interval: None, vtu: true, hdf5: true });
+    assert_eq!(
+        s.output,
+        OutputSpec {
+            interval: None,
+            monitor_interval: None,
+            vtu: true,
+            hdf5: true
+        }
+    );
 }
 
 #[test]
 fn top_level_keys() {
-    let s = ok(&BASE.replace("version = 1", "version = 1\nname = \"my-case_2\"\nseed = 42"));
+    let s = ok(&BASE.replace(
+        "version = 1",
+        "version = 1\nname = \"my-case_2\"\nseed = 42",
+    ));
     assert_eq!((s.name.as_str(), s.seed), ("my-case_2", 42));
-    assert_err(&BASE.replace("version = 1", "version = 1\nname = \"a/b\""), &["`name`", "letters"]);
-    assert_err(&BASE.replace("gravity = [0, 0, -9.81]\n", ""), &["missing field `gravity`"]);
+    assert_err(
+        &BASE.replace("version = 1", "version = 1\nname = \"a/b\""),
+        &["`name`", "letters"],
+    );
+    assert_err(
+        &BASE.replace("gravity = [0, 0, -9.81]\n", ""),
+        &["missing field `gravity`"],
+    );
     let s = ok(&BASE.replace("[0, 0, -9.81]", "[0, \"-9.81 m/s2\", 0]"));
     assert_eq!(s.gravity, [0.0, -9.81, 0.0]);
-    assert_err(&BASE.replace("[0, 0, -9.81]", "[0, 0, \"9.81 m/s\"]"), &["`gravity[2]`", "wrong unit dimension"]);
-    assert_err(&BASE.replace("[0, 0, -9.81]", "[0, -9.81]"), &["`gravity`", "invalid length 2"]);
+    assert_err(
+        &BASE.replace("[0, 0, -9.81]", "[0, 0, \"9.81 m/s\"]"),
+        &["`gravity[2]`", "wrong unit dimension"],
+    );
+    assert_err(
+        &BASE.replace("[0, 0, -9.81]", "[0, -9.81]"),
+        &["`gravity`", "invalid length 2"],
+    );
     assert_err(&with("foo = 1\n"), &["`time.foo`", "unknown field `foo`"]);
-    assert_err(&format!("bar = 3\n{BASE}"), &["test.toml:1:1", "`bar`", "unknown field `bar`"]);
+    assert_err(
+        &format!("bar = 3\n{BASE}"),
+        &["test.toml:1:1", "`bar`", "unknown field `bar`"],
+    );
 }
 
 #[test]
 fn version_key() {
-    assert_err(&BASE.replace("version = 1\n", ""), &["missing schema version", "supported versions: 1"]);
-    assert_err(&BASE.replace("version = 1", "version = 3"), &["test.toml:1:11", "`version` = 3", "supported versions: 1"]);
-    assert_err(&BASE.replace("version = 1", "version = \"1\""), &["`version`", "supported versions: 1"]);
+    assert_err(
+        &BASE.replace("version = 1\n", ""),
+        &["missing schema version", "supported versions: 1"],
+    );
+    assert_err(
+        &BASE.replace("version = 1", "version = 3"),
+        &["test.toml:1:11", "`version` = 3", "supported versions: 1"],
+    );
+    assert_err(
+        &BASE.replace("version = 1", "version = \"1\""),
+        &["`version`", "supported versions: 1"],
+    );
     assert!(SUPPORTED_VERSIONS.contains(&1));
 }
 
 #[test]
 fn domain_section() {
-    let s = ok(&BASE.replace("size = [0.02, 0.02, 0.1]", "origin = [\"-1 cm\", 0, 0]\nsize = [\"2 cm\", \"20 mm\", \"10 cm\"]"));
+    let s = ok(&BASE.replace(
+        "size = [0.02, 0.02, 0.1]",
+        "origin = [\"-1 cm\", 0, 0]\nsize = [\"2 cm\", \"20 mm\", \"10 cm\"]",
+    ));
     assert_eq!(s.grid.origin, [-0.01, 0.0, 0.0]);
     assert_eq!(s.grid.size, [0.02, 0.02, 0.1]);
-    assert_err(&BASE.replace("cells = [4, 4, 20]", "cells = [4, -1, 20]"), &["`domain.cells[1]` = -1", "≥ 1"]);
-    assert_err(&BASE.replace("cells = [4, 4, 20]", "cells = [4, 4, 2.5]"), &["`domain.cells[2]`", "invalid type"]);
-    assert_err(&BASE.replace("cells = [4, 4, 20]", "cells = [100000, 100000, 100000]"), &["too many cells"]);
-    assert_err(&BASE.replace("size = [0.02, 0.02, 0.1]", "size = [0.02, 0, 0.1]"), &["`domain.size[1]` = 0", "must be > 0"]);
-    assert_err(&BASE.replace("size = [0.02, 0.02, 0.1]", "size = [0.02, 0.02, nan]"), &["`domain.size[2]`", "finite"]);
+    assert_err(
+        &BASE.replace("cells = [4, 4, 20]", "cells = [4, -1, 20]"),
+        &["`domain.cells[1]` = -1", "≥ 1"],
+    );
+    assert_err(
+        &BASE.replace("cells = [4, 4, 20]", "cells = [4, 4, 2.5]"),
+        &["`domain.cells[2]`", "invalid type"],
+    );
+    assert_err(
+        &BASE.replace("cells = [4, 4, 20]", "cells = [100000, 100000, 100000]"),
+        &["too many cells"],
+    );
+    assert_err(
+        &BASE.replace("size = [0.02, 0.02, 0.1]", "size = [0.02, 0, 0.1]"),
+        &["`domain.size[1]` = 0", "must be > 0"],
+    );
+    assert_err(
+        &BASE.replace("size = [0.02, 0.02, 0.1]", "size = [0.02, 0.02, nan]"),
+        &["`domain.size[2]`", "finite"],
+    );
 }
 
 #[test]
@@ -131,13 +199,37 @@ z_high = { type = "pressure_outlet", pressure = "1 kPa" }
     ));
     assert_eq!(s.boundaries[0], [Boundary::Periodic; 2]);
     assert_eq!(s.boundaries[1], [Boundary::Wall; 2]);
-    assert_eq!(s.boundaries[2], [Boundary::VelocityInlet { velocity: 0.05 }, Boundary::PressureOutlet { pressure: 1000.0 }]);
-    assert_err(&with("[boundaries]\ny_high = { type = \"periodic\" }\n"), &["`boundaries.y_high`", "both sides", "`y_low` is not"]);
-    assert_err(&with("[boundaries]\nz_low = { type = \"velocity_inlet\", velocity = 0.1 }\n"), &["needs a [fluid]"]);
-    assert_err(&with("[boundaries]\nz_high = { type = \"pressure_outlet\" }\n"), &["missing field `pressure`"]);
-    assert_err(&with("[boundaries]\nz_high = { type = \"wall\", pressure = 0 }\n"), &["unknown field `pressure`"]);
-    assert_err(&with("[boundaries]\nz_top = { type = \"wall\" }\n"), &["`boundaries.z_top`", "x_low"]);
-    assert_err(&with("[boundaries]\nz_high = { type = \"open\" }\n"), &["`boundaries.z_high.type` = \"open\"", "`pressure_outlet`"]);
+    assert_eq!(
+        s.boundaries[2],
+        [
+            Boundary::VelocityInlet { velocity: 0.05 },
+            Boundary::PressureOutlet { pressure: 1000.0 }
+        ]
+    );
+    assert_err(
+        &with("[boundaries]\ny_high = { type = \"periodic\" }\n"),
+        &["`boundaries.y_high`", "both sides", "`y_low` is not"],
+    );
+    assert_err(
+        &with("[boundaries]\nz_low = { type = \"velocity_inlet\", velocity = 0.1 }\n"),
+        &["needs a [fluid]"],
+    );
+    assert_err(
+        &with("[boundaries]\nz_high = { type = \"pressure_outlet\" }\n"),
+        &["missing field `pressure`"],
+    );
+    assert_err(
+        &with("[boundaries]\nz_high = { type = \"wall\", pressure = 0 }\n"),
+        &["unknown field `pressure`"],
+    );
+    assert_err(
+        &with("[boundaries]\nz_top = { type = \"wall\" }\n"),
+        &["`boundaries.z_top`", "x_low"],
+    );
+    assert_err(
+        &with("[boundaries]\nz_high = { type = \"open\" }\n"),
+        &["`boundaries.z_high.type` = \"open\"", "`pressure_outlet`"],
+    );
 }
 
 #[test]
@@ -150,12 +242,29 @@ fn fluid_section() {
     approx::assert_relative_eq!(f.viscosity, 0.0667);
     assert_eq!(f.initial_velocity, [0.01, 0.0, 0.0]);
     assert_eq!(f.wall_slip, WallSlip::FreeSlip);
-    let f = ok(&with("[fluid]\ndensity = 998\nviscosity = \"1 cP\"\n")).fluid.unwrap();
-    assert_eq!((f.initial_velocity, f.wall_slip), ([0.0; 3], WallSlip::NoSlip));
-    assert_err(&with("[fluid]\ndensity = 998\nviscosity = -1\n"), &["`fluid.viscosity` = -1", "> 0"]);
-    assert_err(&with("[fluid]\ndensity = 998\nviscosity = \"1 Pa\"\n"), &["`fluid.viscosity`", "wrong unit dimension", "pressure"]);
-    assert_err(&with("[fluid]\ndensity = 998\n"), &["`fluid.viscosity`", "missing field"]);
-    assert_err(&with("[fluid]\ndensity = 998\nviscosity = 1e-3\nwall_slip = \"partial\"\n"), &["`no_slip` or `free_slip`"]);
+    let f = ok(&with("[fluid]\ndensity = 998\nviscosity = \"1 cP\"\n"))
+        .fluid
+        .unwrap();
+    assert_eq!(
+        (f.initial_velocity, f.wall_slip),
+        ([0.0; 3], WallSlip::NoSlip)
+    );
+    assert_err(
+        &with("[fluid]\ndensity = 998\nviscosity = -1\n"),
+        &["`fluid.viscosity` = -1", "> 0"],
+    );
+    assert_err(
+        &with("[fluid]\ndensity = 998\nviscosity = \"1 Pa\"\n"),
+        &["`fluid.viscosity`", "wrong unit dimension", "pressure"],
+    );
+    assert_err(
+        &with("[fluid]\ndensity = 998\n"),
+        &["`fluid.viscosity`", "missing field"],
+    );
+    assert_err(
+        &with("[fluid]\ndensity = 998\nviscosity = 1e-3\nwall_slip = \"partial\"\n"),
+        &["`no_slip` or `free_slip`"],
+    );
 }
 
 #[test]
@@ -181,45 +290,110 @@ size = { distribution = "sieve", points = [["100 um", 0], ["200 um", 0.5], ["400
 "#,
     ));
     assert_eq!(s.species.len(), 5);
-    assert_eq!(s.species[0].size, SizeDistribution::Fixed { diameter: 2e-4 });
+    assert_eq!(
+        s.species[0].size,
+        SizeDistribution::Fixed { diameter: 2e-4 }
+    );
     assert_eq!(s.species[1].density, 2650.0);
-    assert_eq!(s.species[1].size, SizeDistribution::Uniform { min: 1e-4, max: 3e-4, basis: Basis::Number });
-    assert!(matches!(s.species[2].size, SizeDistribution::Normal { basis: Basis::Volume, .. }));
-    assert!(matches!(s.species[3].size, SizeDistribution::LogNormal { geometric_std: 1.5, basis: Basis::Number, .. }));
+    assert_eq!(
+        s.species[1].size,
+        SizeDistribution::Uniform {
+            min: 1e-4,
+            max: 3e-4,
+            basis: Basis::Number
+        }
+    );
+    assert!(matches!(
+        s.species[2].size,
+        SizeDistribution::Normal {
+            basis: Basis::Volume,
+            ..
+        }
+    ));
+    assert!(matches!(
+        s.species[3].size,
+        SizeDistribution::LogNormal {
+            geometric_std: 1.5,
+            basis: Basis::Number,
+            ..
+        }
+    ));
     assert_eq!(
         s.species[4].size,
-        SizeDistribution::Sieve { points: vec![(1e-4, 0.0), (2e-4, 0.5), (4e-4, 1.0)], basis: Basis::Volume }
+        SizeDistribution::Sieve {
+            points: vec![(1e-4, 0.0), (2e-4, 0.5), (4e-4, 1.0)],
+            basis: Basis::Volume
+        }
     );
-    let sp = |size: &str| with_particles(&format!("[[species]]\nname = \"b\"\ndensity = 1000\nsize = {size}\n"));
-    assert_err(&sp(r#"{ distribution = "fixed", diameter = 0 }"#), &["`species[1].size.diameter` = 0", "> 0"]);
-    assert_err(&sp(r#"{ distribution = "cubic", diameter = 1 }"#), &["`fixed`, `uniform`, `normal`, `log_normal`, `sieve`"]);
-    assert_err(&sp(r#"{ distribution = "uniform", min = 2e-4, max = 1e-4 }"#), &["`species[1].size.max`", "min < max"]);
+    let sp = |size: &str| {
+        with_particles(&format!(
+            "[[species]]\nname = \"b\"\ndensity = 1000\nsize = {size}\n"
+        ))
+    };
+    assert_err(
+        &sp(r#"{ distribution = "fixed", diameter = 0 }"#),
+        &["`species[1].size.diameter` = 0", "> 0"],
+    );
+    assert_err(
+        &sp(r#"{ distribution = "cubic", diameter = 1 }"#),
+        &["`fixed`, `uniform`, `normal`, `log_normal`, `sieve`"],
+    );
+    assert_err(
+        &sp(r#"{ distribution = "uniform", min = 2e-4, max = 1e-4 }"#),
+        &["`species[1].size.max`", "min < max"],
+    );
     assert_err(
         &sp(r#"{ distribution = "normal", mean = 5e-4, std_dev = 1e-5, min = 1e-4, max = 3e-4 }"#),
         &["`species[1].size.mean`", "[min, max]"],
     );
     assert_err(
-        &sp(r#"{ distribution = "log_normal", median = 2e-4, geometric_std = 1.0, min = 1e-4, max = 3e-4 }"#),
+        &sp(
+            r#"{ distribution = "log_normal", median = 2e-4, geometric_std = 1.0, min = 1e-4, max = 3e-4 }"#,
+        ),
         &["`species[1].size.geometric_std`", "> 1"],
     );
-    assert_err(&sp(r#"{ distribution = "sieve", points = [[1e-4, 0.1], [2e-4, 1]] }"#), &["points[0][1]", "first sieve fraction must be 0"]);
-    assert_err(&sp(r#"{ distribution = "sieve", points = [[1e-4, 0], [2e-4, 0.6], [3e-4, 0.4], [4e-4, 1]] }"#), &["points[2][1]", "increasing"]);
-    assert_err(&sp(r#"{ distribution = "sieve", points = [[1e-4, 0]] }"#), &["at least 2 points"]);
-    assert_err(&sp(r#"{ distribution = "sieve", points = [[1e-4, 0], [2e-4, 1.5]] }"#), &["points[1][1]", "[0, 1]"]);
-    assert_err(&sp(r#"{ distribution = "fixed", diameter = 1e-4, basis = "volume" }"#), &["unknown field `basis`"]);
+    assert_err(
+        &sp(r#"{ distribution = "sieve", points = [[1e-4, 0.1], [2e-4, 1]] }"#),
+        &["points[0][1]", "first sieve fraction must be 0"],
+    );
+    assert_err(
+        &sp(
+            r#"{ distribution = "sieve", points = [[1e-4, 0], [2e-4, 0.6], [3e-4, 0.4], [4e-4, 1]] }"#,
+        ),
+        &["points[2][1]", "increasing"],
+    );
+    assert_err(
+        &sp(r#"{ distribution = "sieve", points = [[1e-4, 0]] }"#),
+        &["at least 2 points"],
+    );
+    assert_err(
+        &sp(r#"{ distribution = "sieve", points = [[1e-4, 0], [2e-4, 1.5]] }"#),
+        &["points[1][1]", "[0, 1]"],
+    );
+    assert_err(
+        &sp(r#"{ distribution = "fixed", diameter = 1e-4, basis = "volume" }"#),
+        &["unknown field `basis`"],
+    );
     assert_err(&with_particles("[[species]]\nname = \"\"\ndensity = 1\nsize = { distribution = \"fixed\", diameter = 1 }\n"), &["`species[1].name`"]);
     assert_err(&format!("{BASE}\n[[species]]\nname = \"g\"\ndensity = 2500\nsize = {{ distribution = \"fixed\", diameter = 1e-4 }}\n"), &["missing [walls]"]);
 }
 
 #[test]
 fn fill_section() {
-    let fill = |body: &str| with_particles(&format!("[[fill]]\nspecies = \"glass\"\nregion = {{ shape = \"box\", min = [0, 0, 0], max = [0.02, 0.02, 0.08] }}\n{body}\n"));
-    let s = ok(&fill("volume_fraction = 0.1\nparcels_per_cell = 8\ntag = 3\nvelocity = [0, 0, \"-1 cm/s\"]"));
+    let fill = |body: &str| {
+        with_particles(&format!("[[fill]]\nspecies = \"glass\"\nregion = {{ shape = \"box\", min = [0, 0, 0], max = [0.02, 0.02, 0.08] }}\n{body}\n"))
+    };
+    let s = ok(&fill(
+        "volume_fraction = 0.1\nparcels_per_cell = 8\ntag = 3\nvelocity = [0, 0, \"-1 cm/s\"]",
+    ));
     assert_eq!(
         s.fills[0],
         Fill {
             species: 0,
-            region: Region::Box { min: [0.0; 3], max: [0.02, 0.02, 0.08] },
+            region: Region::Box {
+                min: [0.0; 3],
+                max: [0.02, 0.02, 0.08]
+            },
             volume_fraction: 0.1,
             velocity: [0.0, 0.0, -0.01],
             parcels: ParcelCount::PerCell(8.0),
@@ -228,16 +402,31 @@ fn fill_section() {
     );
     let s = ok(&fill("volume_fraction = 0.7\nparticles_per_parcel = 50"));
     assert_eq!(s.fills[0].parcels, ParcelCount::ParticlesPerParcel(50.0));
-    assert_eq!(s.fills[0].volume_fraction, 0.7, "fill above close pack is allowed");
-    assert_err(&fill("volume_fraction = 0\nparcels_per_cell = 8"), &["`fill[0].volume_fraction` = 0", "(0, 1)"]);
-    assert_err(&fill("volume_fraction = 0.1\nparcels_per_cell = -8"), &["`fill[0].parcels_per_cell` = -8", "> 0"]);
-    assert_err(&fill("volume_fraction = 0.1\nparcels_per_cell = 8\ntag = -1"), &["`fill[0].tag`"]);
+    assert_eq!(
+        s.fills[0].volume_fraction, 0.7,
+        "fill above close pack is allowed"
+    );
+    assert_err(
+        &fill("volume_fraction = 0\nparcels_per_cell = 8"),
+        &["`fill[0].volume_fraction` = 0", "(0, 1)"],
+    );
+    assert_err(
+        &fill("volume_fraction = 0.1\nparcels_per_cell = -8"),
+        &["`fill[0].parcels_per_cell` = -8", "> 0"],
+    );
+    assert_err(
+        &fill("volume_fraction = 0.1\nparcels_per_cell = 8\ntag = -1"),
+        &["`fill[0].tag`"],
+    );
     // Partly outside the domain is allowed (clipped by the solver); entirely outside is not.
-    let part = fill("volume_fraction = 0.1\nparcels_per_cell = 8").replace("max = [0.02, 0.02, 0.08]", "max = [0.05, 0.02, 0.08]");
+    let part = fill("volume_fraction = 0.1\nparcels_per_cell = 8")
+        .replace("max = [0.02, 0.02, 0.08]", "max = [0.05, 0.02, 0.08]");
     ok(&part);
-    let bad = fill("volume_fraction = 0.1\nparcels_per_cell = 8").replace("max = [0.02, 0.02, 0.08]", "max = [0.02, 0.0, 0.08]");
+    let bad = fill("volume_fraction = 0.1\nparcels_per_cell = 8")
+        .replace("max = [0.02, 0.02, 0.08]", "max = [0.02, 0.0, 0.08]");
     assert_err(&bad, &["`fill[0].region.max[1]`", "greater than min"]);
-    let bad = fill("volume_fraction = 0.1\nparcels_per_cell = 8").replace("shape = \"box\"", "shape = \"sphere\"");
+    let bad = fill("volume_fraction = 0.1\nparcels_per_cell = 8")
+        .replace("shape = \"box\"", "shape = \"sphere\"");
     assert_err(&bad, &["unknown variant `sphere`", "`box`"]);
 }
 
@@ -249,33 +438,96 @@ fn drag_section() {
         ("barnea_mizrahi", Hindrance::BarneaMizrahi),
         ("none", Hindrance::None),
     ] {
-        assert_eq!(ok(&with(&format!("[drag]\nhindrance = \"{name}\"\n"))).drag.hindrance, h);
+        assert_eq!(
+            ok(&with(&format!("[drag]\nhindrance = \"{name}\"\n")))
+                .drag
+                .hindrance,
+            h
+        );
     }
-    assert_eq!(ok(&with("[drag]\n")).drag.hindrance, Hindrance::GidaspowEttehadieh);
-    assert_err(&with("[drag]\nhindrance = \"wen_yu\"\n"), &["`drag.hindrance`", "`richardson_zaki`"]);
+    assert_eq!(
+        ok(&with("[drag]\n")).drag.hindrance,
+        Hindrance::GidaspowEttehadieh
+    );
+    assert_err(
+        &with("[drag]\nhindrance = \"wen_yu\"\n"),
+        &["`drag.hindrance`", "`richardson_zaki`"],
+    );
 }
 
 #[test]
 fn stress_section() {
-    let full = "[stress]\nps = \"10 Pa\"\nbeta = 3\ntheta_cp = 0.6\nepsilon = 1e-7\nrestitution = 0.5\n";
+    let full =
+        "[stress]\nps = \"10 Pa\"\nbeta = 3\ntheta_cp = 0.6\nepsilon = 1e-7\nrestitution = 0.5\n";
     let s = ok(&with(full)).stress.unwrap();
-    assert_eq!(s, StressSpec { ps: 10.0, beta: 3.0, theta_cp: 0.6, epsilon: 1e-7, restitution: 0.5 });
+    assert_eq!(
+        s,
+        StressSpec {
+            ps: 10.0,
+            beta: 3.0,
+            theta_cp: 0.6,
+            epsilon: 1e-7,
+            restitution: 0.5
+        }
+    );
     for key in ["ps", "beta", "theta_cp", "epsilon", "restitution"] {
-        let text: String = full.lines().filter(|l| !l.starts_with(&format!("{key} ="))).map(|l| format!("{l}\n")).collect();
-        assert_err(&with(&text), &[&format!("`stress.{key}`"), &format!("missing field `{key}`")]);
+        let text: String = full
+            .lines()
+            .filter(|l| !l.starts_with(&format!("{key} =")))
+            .map(|l| format!("{l}\n"))
+            .collect();
+        assert_err(
+            &with(&text),
+            &[
+                &format!("`stress.{key}`"),
+                &format!("missing field `{key}`"),
+            ],
+        );
     }
-    assert_err(&with(&full.replace("0.5", "1.5")), &["`stress.restitution` = 1.5"]);
-    assert_err(&with(&full.replace("\"10 Pa\"", "\"10 s\"")), &["`stress.ps`", "wrong unit dimension"]);
-    assert_err(&with(&full.replace("beta = 3", "beta = 0")), &["`stress.beta` = 0"]);
+    assert_err(
+        &with(&full.replace("0.5", "1.5")),
+        &["`stress.restitution` = 1.5"],
+    );
+    assert_err(
+        &with(&full.replace("\"10 Pa\"", "\"10 s\"")),
+        &["`stress.ps`", "wrong unit dimension"],
+    );
+    assert_err(
+        &with(&full.replace("beta = 3", "beta = 0")),
+        &["`stress.beta` = 0"],
+    );
 }
 
 #[test]
 fn walls_and_solids_sections() {
-    let s = ok(&with_particles("[[solid]]\nshape = \"box\"\nmin = [0, 0, 0.04]\nmax = [\"1 cm\", 0.02, 0.05]\n"));
-    assert_eq!(s.walls, WallSpec { normal_restitution: 0.3, tangential_restitution: 0.9 });
-    assert_eq!(s.solids, vec![Solid::Box { min: [0.0, 0.0, 0.04], max: [0.01, 0.02, 0.05] }]);
-    assert_err(&with_particles("[[solid]]\nshape = \"box\"\nmin = [1, 1, 1]\nmax = [2, 2, 2]\n"), &["`solid[0]`", "does not intersect"]);
-    assert_err(&with_particles("").replace("tangential_restitution = 0.9", "tangential_restitution = -0.1"), &["`walls.tangential_restitution` = -0.1"]);
+    let s = ok(&with_particles(
+        "[[solid]]\nshape = \"box\"\nmin = [0, 0, 0.04]\nmax = [\"1 cm\", 0.02, 0.05]\n",
+    ));
+    assert_eq!(
+        s.walls,
+        WallSpec {
+            normal_restitution: 0.3,
+            tangential_restitution: 0.9
+        }
+    );
+    assert_eq!(
+        s.solids,
+        vec![Solid::Box {
+            min: [0.0, 0.0, 0.04],
+            max: [0.01, 0.02, 0.05]
+        }]
+    );
+    assert_err(
+        &with_particles("[[solid]]\nshape = \"box\"\nmin = [1, 1, 1]\nmax = [2, 2, 2]\n"),
+        &["`solid[0]`", "does not intersect"],
+    );
+    assert_err(
+        &with_particles("").replace(
+            "tangential_restitution = 0.9",
+            "tangential_restitution = -0.1",
+        ),
+        &["`walls.tangential_restitution` = -0.1"],
+    );
 }
 
 #[test]
@@ -287,20 +539,54 @@ fn time_section() {
     .time;
     assert_eq!(
         t,
-        TimeSpec { end: 120.0, max_dt: 5e-3, cfl_fluid: 0.4, cfl_parcel: 0.2, cfl_packing: 0.1, pressure_tolerance: 1e-8, pressure_max_iterations: 500 }
+        TimeSpec {
+            end: 120.0,
+            max_dt: 5e-3,
+            cfl_fluid: 0.4,
+            cfl_parcel: 0.2,
+            cfl_packing: 0.1,
+            pressure_tolerance: 1e-8,
+            pressure_max_iterations: 500
+        }
     );
-    assert_err(&BASE.replace("end = 20", "end = -1"), &["`time.end` = -1", "> 0"]);
-    assert_err(&BASE.replace("max_dt = 1e-3", "max_dt = \"1 m\""), &["`time.max_dt`", "wrong unit dimension"]);
+    assert_err(
+        &BASE.replace("end = 20", "end = -1"),
+        &["`time.end` = -1", "> 0"],
+    );
+    assert_err(
+        &BASE.replace("max_dt = 1e-3", "max_dt = \"1 m\""),
+        &["`time.max_dt`", "wrong unit dimension"],
+    );
     assert_err(&with("cfl_fluid = 2\n"), &["`time.cfl_fluid` = 2"]);
-    assert_err(&with("pressure_max_iterations = 0\n"), &["`time.pressure_max_iterations` = 0"]);
+    assert_err(
+        &with("pressure_max_iterations = 0\n"),
+        &["`time.pressure_max_iterations` = 0"],
+    );
 }
 
 #[test]
 fn output_section() {
-    let o = ok(&with("[output]\ninterval = \"2 s\"\nmonitor_interval = \"10 ms\"\nvtu = false\nhdf5 = true\n")).output;
-    assert_eq!(o, OutputSpec { interval: Some(2.0), monitor_interval: Some(0.01), vtu: false, hdf5: true });
-    assert_err(&with("[output]\ninterval = 0\n"), &["`output.interval` = 0"]);
-    assert_err(&with("[output]\nvtu = \"yes\"\n"), &["`output.vtu`", "invalid type"]);
+    let o = ok(&with(
+        "[output]\ninterval = \"2 s\"\nmonitor_interval = \"10 ms\"\nvtu = false\nhdf5 = true\n",
+    ))
+    .output;
+    assert_eq!(
+        o,
+        OutputSpec {
+            interval: Some(2.0),
+            monitor_interval: Some(0.01),
+            vtu: false,
+            hdf5: true
+        }
+    );
+    assert_err(
+        &with("[output]\ninterval = 0\n"),
+        &["`output.interval` = 0"],
+    );
+    assert_err(
+        &with("[output]\nvtu = \"yes\"\n"),
+        &["`output.vtu`", "invalid type"],
+    );
 }
 
 #[test]
@@ -333,25 +619,78 @@ end = [0.01, 0.01, 0.1]
 points = 40
 "#,
     ));
-    let k: Vec<_> = s.monitors.iter().map(|m| (m.name.as_str(), m.kind.clone())).collect();
+    let k: Vec<_> = s
+        .monitors
+        .iter()
+        .map(|m| (m.name.as_str(), m.kind.clone()))
+        .collect();
     assert_eq!(
         k,
         vec![
-            ("mass_low", MonitorKind::SolidsMass { min: [0.0; 3], max: [0.02, 0.02, 0.05], species: Some(0) }),
-            ("flux_mid", MonitorKind::SolidsFlux { axis: 2, position: 0.05, species: None }),
-            ("p_bottom", MonitorKind::Pressure { point: [0.01, 0.01, 0.0] }),
-            ("theta_axis", MonitorKind::VolumeFractionLine { start: [0.01, 0.01, 0.0], end: [0.01, 0.01, 0.1], points: 40, species: None }),
+            (
+                "mass_low",
+                MonitorKind::SolidsMass {
+                    min: [0.0; 3],
+                    max: [0.02, 0.02, 0.05],
+                    species: Some(0)
+                }
+            ),
+            (
+                "flux_mid",
+                MonitorKind::SolidsFlux {
+                    axis: 2,
+                    position: 0.05,
+                    species: None
+                }
+            ),
+            (
+                "p_bottom",
+                MonitorKind::Pressure {
+                    point: [0.01, 0.01, 0.0]
+                }
+            ),
+            (
+                "theta_axis",
+                MonitorKind::VolumeFractionLine {
+                    start: [0.01, 0.01, 0.0],
+                    end: [0.01, 0.01, 0.1],
+                    points: 40,
+                    species: None
+                }
+            ),
         ]
     );
-    let m = |body: &str| with_particles(&format!("[fluid]\ndensity = 998\nviscosity = 1e-3\n[[monitor]]\n{body}\n"));
-    assert_err(&m("name = \"f\"\ntype = \"solids_flux\"\naxis = \"w\"\nposition = 0"), &["`x`, `y`, `z`"]);
-    assert_err(&m("name = \"f\"\ntype = \"solids_flux\"\naxis = \"x\"\nposition = 0.5"), &["`monitor[0].position` = 0.5", "within the domain"]);
+    let m = |body: &str| {
+        with_particles(&format!(
+            "[fluid]\ndensity = 998\nviscosity = 1e-3\n[[monitor]]\n{body}\n"
+        ))
+    };
+    assert_err(
+        &m("name = \"f\"\ntype = \"solids_flux\"\naxis = \"w\"\nposition = 0"),
+        &["`x`, `y`, `z`"],
+    );
+    assert_err(
+        &m("name = \"f\"\ntype = \"solids_flux\"\naxis = \"x\"\nposition = 0.5"),
+        &["`monitor[0].position` = 0.5", "within the domain"],
+    );
     assert_err(&m("name = \"f\"\ntype = \"solids_mass\"\nmin = [0, 0, 0]\nmax = [0.02, 0.02, 0.05]\nspecies = \"sand\""), &["`monitor[0].species`", "unknown species `sand`"]);
-    assert_err(&m("name = \"f\"\ntype = \"solids_mass\"\nmin = [0, 0, 0]\nmax = [0.03, 0.02, 0.05]"), &["`monitor[0].max`", "outside"]);
+    assert_err(
+        &m("name = \"f\"\ntype = \"solids_mass\"\nmin = [0, 0, 0]\nmax = [0.03, 0.02, 0.05]"),
+        &["`monitor[0].max`", "outside"],
+    );
     assert_err(&m("name = \"l\"\ntype = \"volume_fraction_line\"\nstart = [0, 0, 0]\nend = [0, 0, 0.1]\npoints = 1"), &["`monitor[0].points` = 1"]);
-    assert_err(&m("name = \"p\"\ntype = \"pressure\"\npoint = [0, 0, 0]\nspecies = \"glass\""), &["unknown field `species`"]);
-    assert_err(&m("name = \"p q\"\ntype = \"pressure\"\npoint = [0, 0, 0]"), &["`monitor[0].name`", "CSV"]);
-    assert_err(&with("[[monitor]]\nname = \"p\"\ntype = \"pressure\"\npoint = [0, 0, 0]\n"), &["needs a [fluid]"]);
+    assert_err(
+        &m("name = \"p\"\ntype = \"pressure\"\npoint = [0, 0, 0]\nspecies = \"glass\""),
+        &["unknown field `species`"],
+    );
+    assert_err(
+        &m("name = \"p q\"\ntype = \"pressure\"\npoint = [0, 0, 0]"),
+        &["`monitor[0].name`", "CSV"],
+    );
+    assert_err(
+        &with("[[monitor]]\nname = \"p\"\ntype = \"pressure\"\npoint = [0, 0, 0]\n"),
+        &["needs a [fluid]"],
+    );
 }
 
 #[test]
@@ -364,7 +703,12 @@ fn errors_carry_line_column_key_and_value() {
     let line = text.lines().position(|l| l.contains("kg/m2")).unwrap() + 1;
     assert_eq!((e.line, e.column), (Some(line), Some(11)));
     let m = e.to_string();
-    assert!(m.starts_with(&format!("dir/x.toml:{line}:11: `species[0].density` = \"2500 kg/m2\": unknown unit")), "{m}");
+    assert!(
+        m.starts_with(&format!(
+            "dir/x.toml:{line}:11: `species[0].density` = \"2500 kg/m2\": unknown unit"
+        )),
+        "{m}"
+    );
     assert!(m.contains("kg/m3, g/cm3"), "{m}");
 }
 
@@ -402,7 +746,13 @@ fn type_errors_inside_tagged_tables_name_the_key() {
     );
     assert_err(&text, &["`monitor[0].points` = \"forty\"", "invalid type"]);
     let text = with("[boundaries]\nz_high = { type = \"pressure_outlet\", pressure = true }\n");
-    assert_err(&text, &["`boundaries.z_high.pressure` = true", "invalid type: boolean"]);
+    assert_err(
+        &text,
+        &[
+            "`boundaries.z_high.pressure` = true",
+            "invalid type: boolean",
+        ],
+    );
 }
 
 mod fuzz {

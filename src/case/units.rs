@@ -142,10 +142,17 @@ fn split(text: &str) -> Result<(f64, &str), UnitError> {
     let t = text.trim();
     // Longest prefix (on a char boundary) that is a number; it must be finite.
     let mut best: Option<(f64, usize)> = None;
-    for (i, _) in t.char_indices().skip(1).chain(std::iter::once((t.len(), ' '))) {
+    for (i, _) in t
+        .char_indices()
+        .skip(1)
+        .chain(std::iter::once((t.len(), ' ')))
+    {
         let head = &t[..i];
         // f64::from_str accepts "inf"/"nan": only accept digit-like heads.
-        if !head.chars().all(|c| c.is_ascii_digit() || "+-.eE_".contains(c)) {
+        if !head
+            .chars()
+            .all(|c| c.is_ascii_digit() || "+-.eE_".contains(c))
+        {
             break;
         }
         if let Ok(v) = head.parse::<f64>() {
@@ -169,7 +176,10 @@ pub fn parse_quantity(text: &str, expected: Dimension) -> Result<f64, UnitError>
     match lookup(unit) {
         None => Err(UnitError::UnknownUnit(unit.to_string())),
         Some((dim, mul, div)) if dim == expected => Ok(value * mul / div),
-        Some((found, _, _)) => Err(UnitError::WrongDimension { unit: unit.to_string(), found }),
+        Some((found, _, _)) => Err(UnitError::WrongDimension {
+            unit: unit.to_string(),
+            found,
+        }),
     }
 }
 
@@ -228,7 +238,13 @@ mod tests {
     #[test]
     fn wrong_dimension_is_an_error() {
         let e = parse_quantity("2 s", Dimension::Length).unwrap_err();
-        assert_eq!(e, UnitError::WrongDimension { unit: "s".into(), found: Dimension::Time });
+        assert_eq!(
+            e,
+            UnitError::WrongDimension {
+                unit: "s".into(),
+                found: Dimension::Time
+            }
+        );
         let m = e.message(Dimension::Length);
         assert!(m.contains("wrong unit dimension"), "{m}");
         assert!(m.contains("um"), "{m}");
@@ -241,11 +257,26 @@ mod tests {
 
     #[test]
     fn malformed_strings() {
-        assert_eq!(parse_quantity("um", Dimension::Length), Err(UnitError::NoNumber));
-        assert_eq!(parse_quantity("", Dimension::Length), Err(UnitError::NoNumber));
-        assert_eq!(parse_quantity("inf m", Dimension::Length), Err(UnitError::NoNumber));
-        assert_eq!(parse_quantity("nan m", Dimension::Length), Err(UnitError::NoNumber));
-        assert_eq!(parse_quantity("0.5", Dimension::Length), Err(UnitError::NoUnit));
+        assert_eq!(
+            parse_quantity("um", Dimension::Length),
+            Err(UnitError::NoNumber)
+        );
+        assert_eq!(
+            parse_quantity("", Dimension::Length),
+            Err(UnitError::NoNumber)
+        );
+        assert_eq!(
+            parse_quantity("inf m", Dimension::Length),
+            Err(UnitError::NoNumber)
+        );
+        assert_eq!(
+            parse_quantity("nan m", Dimension::Length),
+            Err(UnitError::NoNumber)
+        );
+        assert_eq!(
+            parse_quantity("0.5", Dimension::Length),
+            Err(UnitError::NoUnit)
+        );
         assert_eq!(
             parse_quantity("3 furlong", Dimension::Length),
             Err(UnitError::UnknownUnit("furlong".into()))
@@ -253,7 +284,10 @@ mod tests {
         // Unit names are case-sensitive: MPa is not mPa.
         assert!(parse_quantity("1 MPA s", Dimension::Viscosity).is_err());
         // Huge exponents overflow to inf and are rejected.
-        assert_eq!(parse_quantity("1e999 m", Dimension::Length), Err(UnitError::NoNumber));
+        assert_eq!(
+            parse_quantity("1e999 m", Dimension::Length),
+            Err(UnitError::NoNumber)
+        );
     }
 
     #[test]

@@ -1,4 +1,7 @@
-//! Raw (as written) → validated [`Scene`] in SI units.
+//! Raw (as written) → validated [`Scene`] in SI units. All numbers reaching
+//! the comparisons below have been checked finite.
+
+#![allow(clippy::needless_range_loop)] // per-axis loops read best indexed
 
 use std::collections::HashMap;
 
@@ -51,7 +54,11 @@ impl<'s, 'a> Ctx<'s, 'a> {
     }
 
     fn qvec(&self, p: &P, v: &QVec, d: Dimension) -> R<Vec3> {
-        Ok([self.q(&p.i(0), &v[0], d)?, self.q(&p.i(1), &v[1], d)?, self.q(&p.i(2), &v[2], d)?])
+        Ok([
+            self.q(&p.i(0), &v[0], d)?,
+            self.q(&p.i(1), &v[1], d)?,
+            self.q(&p.i(2), &v[2], d)?,
+        ])
     }
 
     fn positive(&self, p: &P, q: &Quantity, d: Dimension) -> R<f64> {
@@ -97,7 +104,9 @@ impl<'s, 'a> Ctx<'s, 'a> {
 }
 
 fn safe_name(s: &str) -> bool {
-    !s.is_empty() && s.chars().all(|c| c.is_ascii_alphanumeric() || "_-.".contains(c))
+    !s.is_empty()
+        && s.chars()
+            .all(|c| c.is_ascii_alphanumeric() || "_-.".contains(c))
 }
 
 const SAFE: &str = "must be non-empty and use only ASCII letters, digits, `_`, `-` and `.`";
@@ -141,7 +150,13 @@ pub fn build_scene(src: &Source, raw: RawCase) -> R<Scene> {
                 .unwrap_or("case");
             let cleaned: String = stem
                 .chars()
-                .map(|ch| if ch.is_ascii_alphanumeric() || "_-.".contains(ch) { ch } else { '_' })
+                .map(|ch| {
+                    if ch.is_ascii_alphanumeric() || "_-.".contains(ch) {
+                        ch
+                    } else {
+                        '_'
+                    }
+                })
                 .collect();
             if cleaned.is_empty() {
                 "case".to_string()
@@ -172,12 +187,26 @@ pub fn build_scene(src: &Source, raw: RawCase) -> R<Scene> {
         }
         total = total.saturating_mul(n as u64);
         if total > MAX_CELLS {
-            return Err(c.err(&dp.k("cells"), format!("too many cells: at most {MAX_CELLS} in total")));
+            return Err(c.err(
+                &dp.k("cells"),
+                format!("too many cells: at most {MAX_CELLS} in total"),
+            ));
         }
         cells[a] = n as usize;
     }
-    let domain = Domain { lo: origin, hi: [origin[0] + size[0], origin[1] + size[1], origin[2] + size[2]] };
-    let grid = GridSpec { origin, size, cells };
+    let domain = Domain {
+        lo: origin,
+        hi: [
+            origin[0] + size[0],
+            origin[1] + size[1],
+            origin[2] + size[2],
+        ],
+    };
+    let grid = GridSpec {
+        origin,
+        size,
+        cells,
+    };
 
     // --- fluid (needed before boundaries: inlets need a fluid)
     let fluid = match &raw.fluid {
@@ -202,10 +231,11 @@ pub fn build_scene(src: &Source, raw: RawCase) -> R<Scene> {
     // --- boundaries
     let bp = root("boundaries");
     let b = &raw.boundaries;
-    let faces = [[(&b.x_low, "x_low"), (&b.x_high, "x_high")], [(&b.y_low, "y_low"), (&b.y_high, "y_high")], [
-        (&b.z_low, "z_low"),
-        (&b.z_high, "z_high"),
-    ]];
+    let faces = [
+        [(&b.x_low, "x_low"), (&b.x_high, "x_high")],
+        [(&b.y_low, "y_low"), (&b.y_high, "y_high")],
+        [(&b.z_low, "z_low"), (&b.z_high, "z_high")],
+    ];
     let mut boundaries = [[Boundary::Wall; 2]; 3];
     for a in 0..3 {
         for s in 0..2 {
@@ -214,20 +244,29 @@ pub fn build_scene(src: &Source, raw: RawCase) -> R<Scene> {
             boundaries[a][s] = match rb {
                 None | Some(RawBoundary::Wall {}) => Boundary::Wall,
                 Some(RawBoundary::Periodic {}) => Boundary::Periodic,
-                Some(RawBoundary::PressureOutlet { pressure }) => {
-                    Boundary::PressureOutlet { pressure: c.q(&p.k("pressure"), pressure, Dimension::Pressure)? }
-                }
+                Some(RawBoundary::PressureOutlet { pressure }) => Boundary::PressureOutlet {
+                    pressure: c.q(&p.k("pressure"), pressure, Dimension::Pressure)?,
+                },
                 Some(RawBoundary::VelocityInlet { velocity }) => {
                     if fluid.is_none() {
                         return Err(c.err(&p, "a velocity_inlet needs a [fluid] section"));
                     }
-                    Boundary::VelocityInlet { velocity: c.q(&p.k("velocity"), velocity, Dimension::Velocity)? }
+                    Boundary::VelocityInlet {
+                        velocity: c.q(&p.k("velocity"), velocity, Dimension::Velocity)?,
+                    }
                 }
             };
         }
-        let per = [boundaries[a][0] == Boundary::Periodic, boundaries[a][1] == Boundary::Periodic];
+        let per = [
+            boundaries[a][0] == Boundary::Periodic,
+            boundaries[a][1] == Boundary::Periodic,
+        ];
         if per[0] != per[1] {
-            let (set, unset) = if per[0] { (faces[a][0].1, faces[a][1].1) } else { (faces[a][1].1, faces[a][0].1) };
+            let (set, unset) = if per[0] {
+                (faces[a][0].1, faces[a][1].1)
+            } else {
+                (faces[a][1].1, faces[a][0].1)
+            };
             return Err(c.err(
                 &bp.k(set),
                 format!("periodic must be set on both sides of an axis: `{set}` is periodic but `{unset}` is not"),
@@ -244,11 +283,21 @@ pub fn build_scene(src: &Source, raw: RawCase) -> R<Scene> {
             return Err(c.err(&sp.k("name"), SAFE));
         }
         if species_index.insert(s.name.clone(), i).is_some() {
-            return Err(c.err(&sp.k("name"), format!("species name `{}` is used twice; names must be unique", s.name)));
+            return Err(c.err(
+                &sp.k("name"),
+                format!(
+                    "species name `{}` is used twice; names must be unique",
+                    s.name
+                ),
+            ));
         }
         let density = c.positive(&sp.k("density"), &s.density, Dimension::Density)?;
         let size = size_distribution(&c, &sp.k("size"), &s.size)?;
-        species.push(Species { name: s.name.clone(), density, size });
+        species.push(Species {
+            name: s.name.clone(),
+            density,
+            size,
+        });
     }
     let lookup_species = |p: &P, name: &str| -> R<usize> {
         species_index.get(name).copied().ok_or_else(|| {
@@ -258,7 +307,11 @@ pub fn build_scene(src: &Source, raw: RawCase) -> R<Scene> {
                 p,
                 format!(
                     "unknown species `{name}`; defined species: {}",
-                    if known.is_empty() { "(none)".to_string() } else { known.join(", ") }
+                    if known.is_empty() {
+                        "(none)".to_string()
+                    } else {
+                        known.join(", ")
+                    }
                 ),
             )
         })
@@ -272,7 +325,10 @@ pub fn build_scene(src: &Source, raw: RawCase) -> R<Scene> {
         let region = region(&c, &fp.k("region"), &f.region)?;
         let (min, max) = region.bounds();
         if !domain.overlaps(min, max) {
-            return Err(c.err(&fp.k("region"), format!("fill region does not intersect {}", domain.describe())));
+            return Err(c.err(
+                &fp.k("region"),
+                format!("fill region does not intersect {}", domain.describe()),
+            ));
         }
         let volume_fraction = c.in_open(
             &fp.k("volume_fraction"),
@@ -285,20 +341,31 @@ pub fn build_scene(src: &Source, raw: RawCase) -> R<Scene> {
             Some(v) => c.qvec(&fp.k("velocity"), v, Dimension::Velocity)?,
             None => [0.0; 3],
         };
-        let parcels = match (f.parcels_per_cell, f.particles_per_parcel) {
-            (Some(n), None) => ParcelCount::PerCell(c.pos_f(&fp.k("parcels_per_cell"), n)?),
-            (None, Some(n)) => ParcelCount::ParticlesPerParcel(c.pos_f(&fp.k("particles_per_parcel"), n)?),
-            (Some(_), Some(_)) => {
-                return Err(c.err(
+        let parcels =
+            match (f.parcels_per_cell, f.particles_per_parcel) {
+                (Some(n), None) => ParcelCount::PerCell(c.pos_f(&fp.k("parcels_per_cell"), n)?),
+                (None, Some(n)) => {
+                    ParcelCount::ParticlesPerParcel(c.pos_f(&fp.k("particles_per_parcel"), n)?)
+                }
+                (Some(_), Some(_)) => return Err(c.err(
                     &fp.k("particles_per_parcel"),
                     "give exactly one of `parcels_per_cell` and `particles_per_parcel`, not both",
-                ))
-            }
-            (None, None) => {
-                return Err(c.err(&fp, "give exactly one of `parcels_per_cell` and `particles_per_parcel`"))
-            }
-        };
-        fills.push(Fill { species: sidx, region, volume_fraction, velocity, parcels, tag: f.tag.unwrap_or(0) });
+                )),
+                (None, None) => {
+                    return Err(c.err(
+                        &fp,
+                        "give exactly one of `parcels_per_cell` and `particles_per_parcel`",
+                    ))
+                }
+            };
+        fills.push(Fill {
+            species: sidx,
+            region,
+            volume_fraction,
+            velocity,
+            parcels,
+            tag: f.tag.unwrap_or(0),
+        });
     }
 
     // --- drag
@@ -330,7 +397,12 @@ pub fn build_scene(src: &Source, raw: RawCase) -> R<Scene> {
         Some(w) => {
             let wp = root("walls");
             WallSpec {
-                normal_restitution: c.in_closed(&wp.k("normal_restitution"), w.normal_restitution, 0.0, 1.0)?,
+                normal_restitution: c.in_closed(
+                    &wp.k("normal_restitution"),
+                    w.normal_restitution,
+                    0.0,
+                    1.0,
+                )?,
                 tangential_restitution: c.in_closed(
                     &wp.k("tangential_restitution"),
                     w.tangential_restitution,
@@ -339,9 +411,15 @@ pub fn build_scene(src: &Source, raw: RawCase) -> R<Scene> {
                 )?,
             }
         }
-        None if species.is_empty() => WallSpec { normal_restitution: 1.0, tangential_restitution: 1.0 },
+        None if species.is_empty() => WallSpec {
+            normal_restitution: 1.0,
+            tangential_restitution: 1.0,
+        },
         None => {
-            return Err(c.err(&root("walls"), "missing [walls] section: it is required when species are defined"))
+            return Err(c.err(
+                &root("walls"),
+                "missing [walls] section: it is required when species are defined",
+            ))
         }
     };
 
@@ -351,7 +429,10 @@ pub fn build_scene(src: &Source, raw: RawCase) -> R<Scene> {
         let p = root("solid").i(i);
         let Region::Box { min, max } = region(&c, &p, s)?;
         if !domain.overlaps(min, max) {
-            return Err(c.err(&p, format!("solid does not intersect {}", domain.describe())));
+            return Err(c.err(
+                &p,
+                format!("solid does not intersect {}", domain.describe()),
+            ));
         }
         solids.push(Solid::Box { min, max });
     }
@@ -363,9 +444,27 @@ pub fn build_scene(src: &Source, raw: RawCase) -> R<Scene> {
         end: c.positive(&tp.k("end"), &t.end, Dimension::Time)?,
         max_dt: c.positive(&tp.k("max_dt"), &t.max_dt, Dimension::Time)?,
         cfl_fluid: c.in_open(&tp.k("cfl_fluid"), t.cfl_fluid.unwrap_or(0.5), 0.0, 1.0, "")?,
-        cfl_parcel: c.in_open(&tp.k("cfl_parcel"), t.cfl_parcel.unwrap_or(0.3), 0.0, 1.0, "")?,
-        cfl_packing: c.in_open(&tp.k("cfl_packing"), t.cfl_packing.unwrap_or(0.3), 0.0, 1.0, "")?,
-        pressure_tolerance: c.in_open(&tp.k("pressure_tolerance"), t.pressure_tolerance.unwrap_or(1e-10), 0.0, 1.0, "")?,
+        cfl_parcel: c.in_open(
+            &tp.k("cfl_parcel"),
+            t.cfl_parcel.unwrap_or(0.3),
+            0.0,
+            1.0,
+            "",
+        )?,
+        cfl_packing: c.in_open(
+            &tp.k("cfl_packing"),
+            t.cfl_packing.unwrap_or(0.3),
+            0.0,
+            1.0,
+            "",
+        )?,
+        pressure_tolerance: c.in_open(
+            &tp.k("pressure_tolerance"),
+            t.pressure_tolerance.unwrap_or(1e-10),
+            0.0,
+            1.0,
+            "",
+        )?,
         pressure_max_iterations: {
             let n = t.pressure_max_iterations.unwrap_or(2000);
             if n < 1 {
@@ -378,9 +477,18 @@ pub fn build_scene(src: &Source, raw: RawCase) -> R<Scene> {
     // --- output
     let op = root("output");
     let output = match &raw.output {
-        None => OutputSpec { interval: None, monitor_interval: None, vtu: true, hdf5: true },
+        None => OutputSpec {
+            interval: None,
+            monitor_interval: None,
+            vtu: true,
+            hdf5: true,
+        },
         Some(o) => OutputSpec {
-            interval: o.interval.as_ref().map(|q| c.positive(&op.k("interval"), q, Dimension::Time)).transpose()?,
+            interval: o
+                .interval
+                .as_ref()
+                .map(|q| c.positive(&op.k("interval"), q, Dimension::Time))
+                .transpose()?,
             monitor_interval: o
                 .monitor_interval
                 .as_ref()
@@ -398,7 +506,10 @@ pub fn build_scene(src: &Source, raw: RawCase) -> R<Scene> {
         let mp = root("monitor").i(i);
         let name = m.name();
         if !safe_name(name) {
-            return Err(c.err(&mp.k("name"), format!("{SAFE} (monitor names become CSV column headers)")));
+            return Err(c.err(
+                &mp.k("name"),
+                format!("{SAFE} (monitor names become CSV column headers)"),
+            ));
         }
         if let Some(first) = names.insert(name, i) {
             return Err(c.err(
@@ -414,20 +525,38 @@ pub fn build_scene(src: &Source, raw: RawCase) -> R<Scene> {
             }
         };
         let opt_species = |s: &Option<String>| -> R<Option<usize>> {
-            s.as_ref().map(|n| lookup_species(&mp.k("species"), n)).transpose()
+            s.as_ref()
+                .map(|n| lookup_species(&mp.k("species"), n))
+                .transpose()
         };
         let kind = match m {
-            RawMonitor::SolidsMass { min, max, species, .. } => {
-                let min = point_inside(&mp.k("min"), c.qvec(&mp.k("min"), min, Dimension::Length)?)?;
-                let max = point_inside(&mp.k("max"), c.qvec(&mp.k("max"), max, Dimension::Length)?)?;
+            RawMonitor::SolidsMass {
+                min, max, species, ..
+            } => {
+                let min =
+                    point_inside(&mp.k("min"), c.qvec(&mp.k("min"), min, Dimension::Length)?)?;
+                let max =
+                    point_inside(&mp.k("max"), c.qvec(&mp.k("max"), max, Dimension::Length)?)?;
                 for a in 0..3 {
-                    if !(min[a] < max[a]) {
-                        return Err(c.err(&mp.k("max").i(a), "max must be greater than min on every axis"));
+                    if min[a] >= max[a] {
+                        return Err(c.err(
+                            &mp.k("max").i(a),
+                            "max must be greater than min on every axis",
+                        ));
                     }
                 }
-                MonitorKind::SolidsMass { min, max, species: opt_species(species)? }
+                MonitorKind::SolidsMass {
+                    min,
+                    max,
+                    species: opt_species(species)?,
+                }
             }
-            RawMonitor::SolidsFlux { axis, position, species, .. } => {
+            RawMonitor::SolidsFlux {
+                axis,
+                position,
+                species,
+                ..
+            } => {
                 let a = match axis {
                     RawAxis::X => 0,
                     RawAxis::Y => 1,
@@ -437,28 +566,55 @@ pub fn build_scene(src: &Source, raw: RawCase) -> R<Scene> {
                 if pos < domain.lo[a] - domain.tol(a) || pos > domain.hi[a] + domain.tol(a) {
                     return Err(c.err(
                         &mp.k("position"),
-                        format!("plane position must be within the domain on that axis: [{}, {}] m", domain.lo[a], domain.hi[a]),
+                        format!(
+                            "plane position must be within the domain on that axis: [{}, {}] m",
+                            domain.lo[a], domain.hi[a]
+                        ),
                     ));
                 }
-                MonitorKind::SolidsFlux { axis: a, position: pos, species: opt_species(species)? }
+                MonitorKind::SolidsFlux {
+                    axis: a,
+                    position: pos,
+                    species: opt_species(species)?,
+                }
             }
             RawMonitor::Pressure { point, .. } => {
                 if fluid.is_none() {
                     return Err(c.err(&mp.k("type"), "a pressure monitor needs a [fluid] section"));
                 }
-                let x = point_inside(&mp.k("point"), c.qvec(&mp.k("point"), point, Dimension::Length)?)?;
+                let x = point_inside(
+                    &mp.k("point"),
+                    c.qvec(&mp.k("point"), point, Dimension::Length)?,
+                )?;
                 MonitorKind::Pressure { point: x }
             }
-            RawMonitor::VolumeFractionLine { start, end, points, species, .. } => {
-                let s = point_inside(&mp.k("start"), c.qvec(&mp.k("start"), start, Dimension::Length)?)?;
+            RawMonitor::VolumeFractionLine {
+                start,
+                end,
+                points,
+                species,
+                ..
+            } => {
+                let s = point_inside(
+                    &mp.k("start"),
+                    c.qvec(&mp.k("start"), start, Dimension::Length)?,
+                )?;
                 let e = point_inside(&mp.k("end"), c.qvec(&mp.k("end"), end, Dimension::Length)?)?;
                 if *points < 2 || *points > 100_000 {
                     return Err(c.err(&mp.k("points"), "must be an integer in [2, 100000]"));
                 }
-                MonitorKind::VolumeFractionLine { start: s, end: e, points: *points as usize, species: opt_species(species)? }
+                MonitorKind::VolumeFractionLine {
+                    start: s,
+                    end: e,
+                    points: *points as usize,
+                    species: opt_species(species)?,
+                }
             }
         };
-        monitors.push(MonitorSpec { name: name.to_string(), kind });
+        monitors.push(MonitorSpec {
+            name: name.to_string(),
+            kind,
+        });
     }
 
     Ok(Scene {
@@ -486,8 +642,14 @@ fn region(c: &Ctx, p: &P, r: &RawShape) -> R<Region> {
             let lo = c.qvec(&p.k("min"), min, Dimension::Length)?;
             let hi = c.qvec(&p.k("max"), max, Dimension::Length)?;
             for a in 0..3 {
-                if !(lo[a] < hi[a]) {
-                    return Err(c.err(&p.k("max").i(a), format!("box max must be greater than min on every axis (min = {})", lo[a])));
+                if lo[a] >= hi[a] {
+                    return Err(c.err(
+                        &p.k("max").i(a),
+                        format!(
+                            "box max must be greater than min on every axis (min = {})",
+                            lo[a]
+                        ),
+                    ));
                 }
             }
             Ok(Region::Box { min: lo, max: hi })
@@ -506,8 +668,11 @@ fn basis(b: Option<RawBasis>, default: Basis) -> Basis {
 fn min_max(c: &Ctx, p: &P, min: &Quantity, max: &Quantity) -> R<(f64, f64)> {
     let lo = c.positive(&p.k("min"), min, Dimension::Length)?;
     let hi = c.positive(&p.k("max"), max, Dimension::Length)?;
-    if !(lo < hi) {
-        return Err(c.err(&p.k("max"), format!("distribution min < max is required (min = {lo} m)")));
+    if lo >= hi {
+        return Err(c.err(
+            &p.k("max"),
+            format!("distribution min < max is required (min = {lo} m)"),
+        ));
     }
     Ok((lo, hi))
 }
@@ -515,47 +680,94 @@ fn min_max(c: &Ctx, p: &P, min: &Quantity, max: &Quantity) -> R<(f64, f64)> {
 fn size_distribution(c: &Ctx, p: &P, s: &RawSize) -> R<SizeDistribution> {
     let len = Dimension::Length;
     Ok(match s {
-        RawSize::Fixed { diameter } => SizeDistribution::Fixed { diameter: c.positive(&p.k("diameter"), diameter, len)? },
+        RawSize::Fixed { diameter } => SizeDistribution::Fixed {
+            diameter: c.positive(&p.k("diameter"), diameter, len)?,
+        },
         RawSize::Uniform { min, max, basis: b } => {
             let (min, max) = min_max(c, p, min, max)?;
-            SizeDistribution::Uniform { min, max, basis: basis(*b, Basis::Number) }
+            SizeDistribution::Uniform {
+                min,
+                max,
+                basis: basis(*b, Basis::Number),
+            }
         }
-        RawSize::Normal { mean, std_dev, min, max, basis: b } => {
+        RawSize::Normal {
+            mean,
+            std_dev,
+            min,
+            max,
+            basis: b,
+        } => {
             let mean = c.positive(&p.k("mean"), mean, len)?;
             let std_dev = c.positive(&p.k("std_dev"), std_dev, len)?;
             let (min, max) = min_max(c, p, min, max)?;
             if !(min <= mean && mean <= max) {
-                return Err(c.err(&p.k("mean"), format!("mean must lie in [min, max] = [{min}, {max}] m")));
+                return Err(c.err(
+                    &p.k("mean"),
+                    format!("mean must lie in [min, max] = [{min}, {max}] m"),
+                ));
             }
-            SizeDistribution::Normal { mean, std_dev, min, max, basis: basis(*b, Basis::Number) }
+            SizeDistribution::Normal {
+                mean,
+                std_dev,
+                min,
+                max,
+                basis: basis(*b, Basis::Number),
+            }
         }
-        RawSize::LogNormal { median, geometric_std, min, max, basis: b } => {
+        RawSize::LogNormal {
+            median,
+            geometric_std,
+            min,
+            max,
+            basis: b,
+        } => {
             let median = c.positive(&p.k("median"), median, len)?;
             let g = c.finite(&p.k("geometric_std"), *geometric_std)?;
-            if !(g > 1.0) {
-                return Err(c.err(&p.k("geometric_std"), "must be > 1 (a ratio, dimensionless)"));
+            if g <= 1.0 {
+                return Err(c.err(
+                    &p.k("geometric_std"),
+                    "must be > 1 (a ratio, dimensionless)",
+                ));
             }
             let (min, max) = min_max(c, p, min, max)?;
             if !(min <= median && median <= max) {
-                return Err(c.err(&p.k("median"), format!("median must lie in [min, max] = [{min}, {max}] m")));
+                return Err(c.err(
+                    &p.k("median"),
+                    format!("median must lie in [min, max] = [{min}, {max}] m"),
+                ));
             }
-            SizeDistribution::LogNormal { median, geometric_std: g, min, max, basis: basis(*b, Basis::Number) }
+            SizeDistribution::LogNormal {
+                median,
+                geometric_std: g,
+                min,
+                max,
+                basis: basis(*b, Basis::Number),
+            }
         }
         RawSize::Sieve { points, basis: b } => {
             let pp = p.k("points");
             if points.len() < 2 {
-                return Err(c.err(&pp, "a sieve table needs at least 2 points [diameter, fraction finer]"));
+                return Err(c.err(
+                    &pp,
+                    "a sieve table needs at least 2 points [diameter, fraction finer]",
+                ));
             }
             let mut out = Vec::with_capacity(points.len());
             for (i, (d, f)) in points.iter().enumerate() {
                 let d = c.positive(&pp.i(i).i(0), d, len)?;
                 let f = c.in_closed(&pp.i(i).i(1), *f, 0.0, 1.0)?;
                 if let Some(&(d0, f0)) = out.last() {
-                    if !(d > d0) {
-                        return Err(c.err(&pp.i(i).i(0), "sieve diameters must be strictly increasing"));
+                    if d <= d0 {
+                        return Err(
+                            c.err(&pp.i(i).i(0), "sieve diameters must be strictly increasing")
+                        );
                     }
                     if f < f0 {
-                        return Err(c.err(&pp.i(i).i(1), "sieve fractions must be increasing (non-decreasing) from 0 to 1"));
+                        return Err(c.err(
+                            &pp.i(i).i(1),
+                            "sieve fractions must be increasing (non-decreasing) from 0 to 1",
+                        ));
                     }
                 }
                 out.push((d, f));
@@ -564,9 +776,15 @@ fn size_distribution(c: &Ctx, p: &P, s: &RawSize) -> R<SizeDistribution> {
                 return Err(c.err(&pp.i(0).i(1), "the first sieve fraction must be 0"));
             }
             if out[out.len() - 1].1 != 1.0 {
-                return Err(c.err(&pp.i(out.len() - 1).i(1), "the last sieve fraction must be 1"));
+                return Err(c.err(
+                    &pp.i(out.len() - 1).i(1),
+                    "the last sieve fraction must be 1",
+                ));
             }
-            SizeDistribution::Sieve { points: out, basis: basis(*b, Basis::Volume) }
+            SizeDistribution::Sieve {
+                points: out,
+                basis: basis(*b, Basis::Volume),
+            }
         }
     })
 }
