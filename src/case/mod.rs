@@ -62,7 +62,10 @@ pub fn parse_case(text: &str, source: &str) -> Result<Scene, CaseError> {
             return Err(src.at_span(
                 CaseErrorKind::Syntax,
                 e.span(),
-                format!("TOML syntax error: {}", e.message().trim()),
+                format!(
+                    "TOML syntax error: {}",
+                    e.message().trim().replace('\n', "; ")
+                ),
             ));
         }
     };
