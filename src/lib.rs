@@ -1,13 +1,15 @@
 //! cpfd: a CPFD / MP-PIC solver for dense particle–fluid and granular flow.
 //!
 //! Data flows one way: case file → [`scene::Scene`] → time loop → writers.
-//! The physics modules never parse input or write files.
+//! The physics modules never parse input or write files: [`case`] is the
+//! only module that knows TOML, [`io`] the only one that writes files.
 
-pub mod io;
-pub mod scene;
+pub mod case;
 pub mod fluid;
 pub mod geometry;
 pub mod grid;
+pub mod io;
 pub mod models;
 pub mod particles;
+pub mod scene;
 pub mod solver;
