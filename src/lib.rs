@@ -5,6 +5,7 @@
 //! only module that knows TOML, [`io`] the only one that writes files.
 
 pub mod case;
+pub mod driver;
 pub mod fluid;
 pub mod geometry;
 pub mod grid;

@@ -1,1 +1,224 @@
-fn main(){}
+//! `cpfd`: the command-line front end. Thin: it reads the case, hands the
+//! scene to the driver and maps errors to exit codes
+//! (0 success, 1 the solver failed, 2 bad input).
+
+use clap::{Parser, Subcommand};
+use cpfd::case::load_case;
+use cpfd::driver::{self, RunError};
+use cpfd::scene::{Boundary, Hindrance, Scene};
+use cpfd::solver::Simulation;
+use indicatif::{ProgressBar, ProgressStyle};
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+#[derive(Parser)]
+#[command(name = "cpfd", version, about = "CPFD / MP-PIC solver for dense particle–fluid and granular flow")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a case to its end time.
+    Run {
+        /// The case file (TOML).
+        case: PathBuf,
+        /// Output folder (default: runs/<case name>/).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// No progress output.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Validate a case and print what the run would be, without running it.
+    Check {
+        /// The case file (TOML).
+        case: PathBuf,
+    },
+}
+
+const EXIT_SOLVER: u8 = 1;
+const EXIT_INPUT: u8 = 2;
+
+fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let code = if e.use_stderr() { EXIT_INPUT } else { 0 };
+            let _ = e.print();
+            return ExitCode::from(code);
+        }
+    };
+    match cli.command {
+        Command::Run { case, out, quiet } => run(case, out, quiet),
+        Command::Check { case } => check(case),
+    }
+}
+
+fn load(case: &PathBuf) -> Result<(Scene, String), ExitCode> {
+    load_case(case).map_err(|e| {
+        eprintln!("error: {e}");
+        ExitCode::from(EXIT_INPUT)
+    })
+}
+
+fn run(case: PathBuf, out: Option<PathBuf>, quiet: bool) -> ExitCode {
+    let (scene, text) = match load(&case) {
+        Ok(v) => v,
+        Err(c) => return c,
+    };
+    let out = out.unwrap_or_else(|| driver::default_out_dir(&scene));
+    let end = scene.time.end;
+    let tty = std::io::stderr().is_terminal();
+    let bar = if !quiet && tty {
+        let b = ProgressBar::new(1_000_000);
+        b.set_style(
+            ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:40} t = {msg} (ETA {eta})")
+                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        Some(b)
+    } else {
+        None
+    };
+    let start = Instant::now();
+    let mut last_log = Instant::now();
+    let mut last_fraction = 0.0;
+    let mut progress = |sim: &Simulation| {
+        let frac = (sim.time / end).clamp(0.0, 1.0);
+        if let Some(b) = &bar {
+            b.set_position((frac * 1e6) as u64);
+            b.set_message(format!("{:.4e} s / {:.4e} s, step {}, Δt {:.2e} s ({})", sim.time, end, sim.steps, sim.dt, sim.dt_limit));
+        } else if !quiet && (frac - last_fraction >= 0.1 || last_log.elapsed() > Duration::from_secs(30)) {
+            last_fraction = frac;
+            last_log = Instant::now();
+            eprintln!(
+                "cpfd: t = {:.4e} s of {:.4e} s ({:.0} %), step {}, Δt {:.2e} s limited by {}, {} parcels, wall {:.1} s",
+                sim.time,
+                end,
+                100.0 * frac,
+                sim.steps,
+                sim.dt,
+                sim.dt_limit,
+                sim.parcels.len(),
+                start.elapsed().as_secs_f64()
+            );
+        }
+    };
+    let result = driver::run(&scene, &text, &out, &mut progress);
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    match result {
+        Ok(s) => {
+            if !quiet {
+                eprintln!(
+                    "cpfd: {} done: {} steps to t = {:.4e} s in {:.2} s wall; {} parcels present, {} exited, {} lost; output in {}",
+                    s.case_name,
+                    s.steps,
+                    s.simulated_time,
+                    s.wall_time,
+                    s.parcels_present,
+                    s.balance.parcels_exited,
+                    s.balance.parcels_lost,
+                    out.display()
+                );
+            }
+            ExitCode::SUCCESS
+        }
+        Err(RunError::Setup(e)) => {
+            eprintln!("error: {}: {e}", case.display());
+            ExitCode::from(EXIT_INPUT)
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(EXIT_SOLVER)
+        }
+    }
+}
+
+fn check(case: PathBuf) -> ExitCode {
+    let (scene, _) = match load(&case) {
+        Ok(v) => v,
+        Err(c) => return c,
+    };
+    let sim = match Simulation::new(&scene) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("error: {}: {e}", case.display());
+            return ExitCode::from(EXIT_INPUT);
+        }
+    };
+    let g = &sim.grid;
+    println!("case `{}` ({}): valid", scene.name, case.display());
+    println!(
+        "grid: {} × {} × {} = {} cells, spacing {:.4e} × {:.4e} × {:.4e} m, domain {:?} m to {:?} m",
+        g.n[0], g.n[1], g.n[2], g.ncells(), g.h[0], g.h[1], g.h[2], g.origin, g.max_corner()
+    );
+    let names = ["x", "y", "z"];
+    for a in 0..3 {
+        let b = |s: usize| match scene.boundaries[a][s] {
+            Boundary::Wall => "wall".to_string(),
+            Boundary::Periodic => "periodic".to_string(),
+            Boundary::PressureOutlet { pressure } => format!("pressure outlet {pressure} Pa"),
+            Boundary::VelocityInlet { velocity } => format!("velocity inlet {velocity} m/s"),
+        };
+        println!("boundaries {}: low {}, high {}", names[a], b(0), b(1));
+    }
+    for (i, sp) in scene.species.iter().enumerate() {
+        let (mut parcels, mut real, mut vol) = (0usize, 0.0, 0.0);
+        for f in sim.fills.iter().filter(|f| f.species == i) {
+            parcels += f.parcels;
+            real += f.real_particles;
+            vol += f.solids_volume;
+        }
+        println!(
+            "species `{}`: {} parcels, {:.4e} real particles ({:.1} per parcel), solids {:.4e} m³ = {:.4e} kg",
+            sp.name,
+            parcels,
+            real,
+            if parcels > 0 { real / parcels as f64 } else { 0.0 },
+            vol,
+            vol * sp.density
+        );
+    }
+    println!("models:");
+    match &scene.fluid {
+        Some(f) => println!("  fluid: ρ {} kg/m³, μ {} Pa·s (projection, implicit drag)", f.density, f.viscosity),
+        None => println!("  fluid: none (no fluid solve, no drag)"),
+    }
+    if scene.fluid.is_some() {
+        let h = match scene.drag.hindrance {
+            Hindrance::GidaspowEttehadieh => "Gidaspow–Ettehadieh θf^−2.65 (Wen–Yu)",
+            Hindrance::RichardsonZaki => "Richardson–Zaki θf^−4",
+            Hindrance::BarneaMizrahi => "Barnea–Mizrahi",
+            Hindrance::None => "none",
+        };
+        println!("  drag: E9 Schiller–Naumann, hindrance {h}");
+    }
+    match &scene.stress {
+        Some(s) => println!(
+            "  particle stress: Harris–Crighton Ps {} Pa, β {}, θcp {}, ε {:e}; limiter restitution {}",
+            s.ps, s.beta, s.theta_cp, s.epsilon, s.restitution
+        ),
+        None => println!("  particle stress: off"),
+    }
+    println!(
+        "  walls: normal restitution {}, tangential {}; {} internal solid(s)",
+        scene.walls.normal_restitution,
+        scene.walls.tangential_restitution,
+        scene.solids.len()
+    );
+    println!("  monitors: {}", scene.monitors.len());
+    println!("first time step: {:.4e} s, limited by {}", sim.dt, sim.dt_limit);
+    let mem = sim.memory_bytes();
+    println!(
+        "memory estimate: {:.1} MiB ({} B per parcel, {} B per cell)",
+        mem.total() as f64 / (1024.0 * 1024.0),
+        mem.per_parcel,
+        mem.per_cell
+    );
+    ExitCode::SUCCESS
+}

@@ -121,8 +121,18 @@ pub struct Fill {
     /// Initial parcel velocity [m/s].
     pub velocity: Vec3,
     pub parcels: ParcelCount,
+    pub placement: Placement,
     /// Optional integer tag carried by the fill's parcels (for colouring).
     pub tag: u32,
+}
+
+/// Where a fill puts its parcels within each cell.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Placement {
+    /// Uniform random positions.
+    Random,
+    /// A regular sub-lattice of the cell (no initial θp noise).
+    Lattice,
 }
 
 /// How many parcels a fill creates.

@@ -23,7 +23,7 @@ fn periodic_suspension(theta: f64, v0: f64, ppc: f64) -> Scene {
         region: Region::Box { min: [0.0; 3], max: [0.02; 3] },
         volume_fraction: theta,
         velocity: [v0, -0.5 * v0, 0.25 * v0],
-        parcels: ParcelCount::PerCell(ppc),
+        placement: Placement::Lattice, parcels: ParcelCount::PerCell(ppc),
         tag: 0,
     }];
     s

@@ -176,7 +176,15 @@ pub struct RawFill {
     pub velocity: Option<QVec>,
     pub parcels_per_cell: Option<f64>,
     pub particles_per_parcel: Option<f64>,
+    pub placement: Option<RawPlacement>,
     pub tag: Option<u32>,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RawPlacement {
+    Random,
+    Lattice,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize)]

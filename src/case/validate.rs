@@ -364,6 +364,10 @@ pub fn build_scene(src: &Source, raw: RawCase) -> R<Scene> {
             volume_fraction,
             velocity,
             parcels,
+            placement: match f.placement {
+                None | Some(super::raw::RawPlacement::Random) => Placement::Random,
+                Some(super::raw::RawPlacement::Lattice) => Placement::Lattice,
+            },
             tag: f.tag.unwrap_or(0),
         });
     }

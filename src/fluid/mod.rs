@@ -92,6 +92,9 @@ pub struct Fluid {
     pub last_residual: f64,
     /// Wall time of the last pressure solve [s].
     pub pressure_seconds_last: f64,
+    /// Time over which θf changed from `theta_f_old` to `theta_f`: the Δt of
+    /// the parcel move that caused the change (set by the solver) [s].
+    pub dt_theta: f64,
 }
 
 /// Is face `i` (along its own axis, 0..=n) an unknown of the fluid solve?
@@ -157,6 +160,7 @@ impl Fluid {
             last_iterations: 0,
             last_residual: 0.0,
             pressure_seconds_last: 0.0,
+            dt_theta: 0.0,
         };
         for a in 0..3 {
             for fi in 0..grid.nfaces(a) {
@@ -474,6 +478,7 @@ impl Fluid {
         max_iter: usize,
     ) -> Result<(), FluidError> {
         let rho = self.rho;
+        let dt_theta = if self.dt_theta > 0.0 { self.dt_theta } else { dt };
         // Predictor.
         for a in 0..3 {
             let n = grid.n[a];
@@ -534,7 +539,8 @@ impl Fluid {
                     let flux = |f: usize| area * face_open[a][f] * this.theta_ff[a][f].max(THETA_F_FLOOR) * this.uhat[a][f];
                     out += flux(f_hi) - flux(f_lo);
                 }
-                let dtheta = (this.theta_f[c] - this.theta_f_old[c]) * vol * cell_open[c] / dt;
+                // θf changed by the parcels' move of the previous step, over its Δt.
+                let dtheta = (this.theta_f[c] - this.theta_f_old[c]) * vol * cell_open[c] / dt_theta;
                 *r = -(out + dtheta);
             });
             self.rhs = rhs;

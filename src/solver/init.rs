@@ -4,7 +4,7 @@ use crate::geometry::Geometry;
 use crate::grid::Grid;
 use crate::particles::sampling::DiameterSampler;
 use crate::particles::Parcels;
-use crate::scene::{Basis, ParcelCount, Scene};
+use crate::scene::{Basis, ParcelCount, Placement, Scene};
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 
@@ -84,14 +84,27 @@ pub fn fill_parcels(scene: &Scene, grid: &Grid, geo: &Geometry, parcels: &mut Pa
         let first = parcels.len();
         for (mn, mx, vo) in parts {
             let n = count_in(vo, &mut rng, per_volume);
-            for _ in 0..n {
+            let m = if fill.placement == Placement::Lattice { (n as f64).cbrt().floor() as usize } else { 0 };
+            let m = if (m + 1).pow(3) <= n { m + 1 } else { m };
+            for q in 0..n {
                 let mut x = [0.0; 3];
-                for _try in 0..1000 {
+                if q < m * m * m {
+                    // Centre of sub-cell q of an m × m × m lattice over the cell part.
+                    let sub = [q % m, (q / m) % m, q / (m * m)];
+                    for a in 0..3 {
+                        x[a] = mn[a] + (sub[a] as f64 + 0.5) / m as f64 * (mx[a] - mn[a]);
+                    }
+                } else {
                     for a in 0..3 {
                         x[a] = mn[a] + rng.gen::<f64>() * (mx[a] - mn[a]);
                     }
+                }
+                for _try in 0..1000 {
                     if geo.solids.is_empty() || geo.solid_distance(x) > 0.0 {
                         break;
+                    }
+                    for a in 0..3 {
+                        x[a] = mn[a] + rng.gen::<f64>() * (mx[a] - mn[a]);
                     }
                 }
                 if !geo.solids.is_empty() && geo.solid_distance(x) <= 0.0 {

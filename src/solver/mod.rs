@@ -133,6 +133,8 @@ pub struct Simulation {
     pub monitors: monitors::MonitorState,
     /// Density of each species [kg/m³].
     rho_species: Vec<f64>,
+    /// Largest particle diameter of each species present at the start [m].
+    max_diameter: Vec<f64>,
 }
 
 /// A problem with the scene found when building the simulation.
@@ -196,8 +198,13 @@ impl Simulation {
             balance: Balance::default(),
             fills,
             monitors: mon,
+            max_diameter: vec![0.0; nsp],
             rho_species,
         };
+        for (i, &s) in sim.parcels.species.iter().enumerate() {
+            let d = &mut sim.max_diameter[s as usize];
+            *d = d.max(sim.parcels.diameter[i]);
+        }
         sim.balance.parcels_injected = sim.parcels.len() as u64;
         sim.balance.mass_injected = sim.solids_mass();
         sim.map_to_grid();
@@ -367,8 +374,10 @@ impl Simulation {
             }
             let nu = f.mu / f.rho;
             let s: f64 = grid.h.iter().map(|h| 1.0 / (h * h)).sum();
-            // Explicit diffusion: ν Δt Σ 2/h² ≤ 1, with a 10 % margin.
-            take(0.9 / (2.0 * nu * s), DtLimit::Viscous);
+            // Explicit diffusion: ν Δt Σ_a c_a/h_a² ≤ 1 with c_a = 2 inside, 3 next to a
+            // no-slip wall (its ghost is h/2 away); the θf weights of neighbouring faces may
+            // exceed the face's own θf, so take c = 4 on every axis.
+            take(1.0 / (4.0 * nu * s), DtLimit::Viscous);
         }
         let h = grid.h;
         let rate = self
@@ -382,13 +391,31 @@ impl Simulation {
         }
         if let Some(st) = self.scene.stress {
             if !self.parcels.is_empty() {
+                // Close-pack stiffness: the stress acts like a spring of frequency
+                // ω = 2c/h on the shortest resolved wave, c = sqrt(dτ/dθ / ρp), and the
+                // implicit drag D damps it. The explicit spring with implicit damping is
+                // stable for Δt² ω² ≤ 2 (2 + Δt D), i.e. Δt ≤ (D + sqrt(D² + 4ω²)) / ω²
+                // (= 2/ω undamped, ≈ 2D/ω² when overdamped); cfl_packing scales it.
                 let max_tp = self.theta_p.par_iter().cloned().reduce(|| 0.0, f64::max);
                 let th = max_tp.min(harris_crighton::STIFFNESS_CAP * st.theta_cp);
-                let rho_min = self.rho_species.iter().cloned().fold(f64::INFINITY, f64::min);
-                let c = (harris_crighton::stress_derivative(&st, th) / rho_min).sqrt();
-                if c > 0.0 {
-                    take(t.cfl_packing * grid.min_spacing() / c, DtLimit::Packing);
+                let dtau = harris_crighton::stress_derivative(&st, th);
+                let mut worst = f64::INFINITY;
+                for (s, &rho_p) in self.rho_species.iter().enumerate() {
+                    let d_max = self.max_diameter[s];
+                    if d_max <= 0.0 {
+                        continue;
+                    }
+                    let c = (dtau / rho_p).sqrt();
+                    let omega = 2.0 * c / grid.min_spacing();
+                    let damping = match &self.fluid {
+                        Some(f) => drag::drag_per_mass(self.scene.drag.hindrance, f.rho, f.mu, rho_p, 0.5 * d_max, 0.0, 1.0 - th),
+                        None => 0.0,
+                    };
+                    if omega > 0.0 {
+                        worst = worst.min((damping + (damping * damping + 4.0 * omega * omega).sqrt()) / (omega * omega));
+                    }
                 }
+                take(t.cfl_packing * worst, DtLimit::Packing);
             }
         }
         let left = t.end - self.time;
@@ -609,6 +636,9 @@ impl Simulation {
         self.time += dt;
         self.steps += 1;
         self.map_to_grid();
+        if let Some(f) = self.fluid.as_mut() {
+            f.dt_theta = dt;
+        }
         self.choose_dt();
         if let Some(i) = self.theta_p.iter().position(|v| !v.is_finite()) {
             return Err(self.error(format!("non-finite solids fraction in cell {:?}", self.grid.cell_ijk(i))));
@@ -623,5 +653,38 @@ impl Simulation {
     /// Has the run reached its end time?
     pub fn finished(&self) -> bool {
         self.time >= self.scene.time.end * (1.0 - 1e-12) || self.dt <= 0.0
+    }
+}
+
+/// Memory held by a simulation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Memory {
+    pub parcels: usize,
+    pub cells: usize,
+    pub per_parcel: usize,
+    pub per_cell: usize,
+}
+
+impl Memory {
+    pub fn total(&self) -> usize {
+        self.parcels * self.per_parcel + self.cells * self.per_cell
+    }
+}
+
+impl Simulation {
+    /// Bytes per parcel (store plus per-step scratch) and per cell (all
+    /// cell and face arrays, deposition buffers included).
+    pub fn memory_bytes(&self) -> Memory {
+        let per_parcel = Parcels::BYTES_PER_PARCEL + 8 + 24 + 1 + if self.monitors.needs_old_positions() { 24 } else { 0 };
+        let nsp = self.rho_species.len();
+        // Cell arrays: θp, τ, per species θp; three face arrays per axis (θp, ū_s, ∇τ).
+        let mut per_cell = 8 * (2 + nsp) + 3 * 3 * 8;
+        // Deposition buffers: (1 + nsp) cell quantities and 2 per face axis, CHUNKS copies.
+        per_cell += crate::particles::mapping::CHUNKS * 8 * ((1 + nsp) + 3 * 2);
+        if self.fluid.is_some() {
+            // Cells: p, θf, θf°, rhs, p', r, z, q, s, diag; faces: u, θf, θf°, β, src, ∇p, û, d, K.
+            per_cell += 8 * 10 + 3 * 9 * 8;
+        }
+        Memory { parcels: self.parcels.len(), cells: self.grid.ncells(), per_parcel, per_cell }
     }
 }
