@@ -98,30 +98,76 @@ fn write_frame(
             buf.u_cell.iter_mut().for_each(|v| *v = [0.0; 3]);
             buf.no_fluid_p.resize(nc, 0.0);
             buf.no_fluid_theta_f.clear();
-            buf.no_fluid_theta_f.extend(sim.theta_p.iter().map(|t| 1.0 - t));
+            buf.no_fluid_theta_f
+                .extend(sim.theta_p.iter().map(|t| 1.0 - t));
             (&buf.no_fluid_p, &buf.no_fluid_theta_f)
         }
     };
     let pr = &sim.parcels;
     buf.density.clear();
-    buf.density.extend(pr.species.iter().map(|&s| sim.scene.species[s as usize].density));
+    buf.density.extend(
+        pr.species
+            .iter()
+            .map(|&s| sim.scene.species[s as usize].density),
+    );
     buf.vel.clear();
-    buf.vel.extend(pr.vel.iter().flat_map(|v| v.iter().copied()));
+    buf.vel
+        .extend(pr.vel.iter().flat_map(|v| v.iter().copied()));
     buf.species.clear();
     buf.species.extend_from_slice(&pr.species);
     let u_flat: &[f64] = buf.u_cell.as_flattened();
-    let species_names: Vec<String> = sim.scene.species.iter().map(|s| format!("theta_p_{}", s.name)).collect();
+    let species_names: Vec<String> = sim
+        .scene
+        .species
+        .iter()
+        .map(|s| format!("theta_p_{}", s.name))
+        .collect();
     let mut cell_data = vec![
-        Field { name: "theta_p", unit: "-", components: 1, data: FieldData::F64(&sim.theta_p) },
-        Field { name: "theta_f", unit: "-", components: 1, data: FieldData::F64(theta_f) },
-        Field { name: "p", unit: "Pa", components: 1, data: FieldData::F64(p) },
-        Field { name: "u_f", unit: "m/s", components: 3, data: FieldData::F64(u_flat) },
-        Field { name: "tau_p", unit: "Pa", components: 1, data: FieldData::F64(&sim.tau) },
-        Field { name: "open_fraction", unit: "-", components: 1, data: FieldData::F64(&sim.geo.cell_open) },
+        Field {
+            name: "theta_p",
+            unit: "-",
+            components: 1,
+            data: FieldData::F64(&sim.theta_p),
+        },
+        Field {
+            name: "theta_f",
+            unit: "-",
+            components: 1,
+            data: FieldData::F64(theta_f),
+        },
+        Field {
+            name: "p",
+            unit: "Pa",
+            components: 1,
+            data: FieldData::F64(p),
+        },
+        Field {
+            name: "u_f",
+            unit: "m/s",
+            components: 3,
+            data: FieldData::F64(u_flat),
+        },
+        Field {
+            name: "tau_p",
+            unit: "Pa",
+            components: 1,
+            data: FieldData::F64(&sim.tau),
+        },
+        Field {
+            name: "open_fraction",
+            unit: "-",
+            components: 1,
+            data: FieldData::F64(&sim.geo.cell_open),
+        },
     ];
     if sim.scene.species.len() > 1 {
         for (s, name) in species_names.iter().enumerate() {
-            cell_data.push(Field { name, unit: "-", components: 1, data: FieldData::F64(&sim.theta_p_species[s]) });
+            cell_data.push(Field {
+                name,
+                unit: "-",
+                components: 1,
+                data: FieldData::F64(&sim.theta_p_species[s]),
+            });
         }
     }
     let frame = Frame {
@@ -135,13 +181,48 @@ fn write_frame(
         cell_data,
         parcel_positions: &pr.pos,
         parcel_data: vec![
-            Field { name: "velocity", unit: "m/s", components: 3, data: FieldData::F64(&buf.vel) },
-            Field { name: "diameter", unit: "m", components: 1, data: FieldData::F64(&pr.diameter) },
-            Field { name: "density", unit: "kg/m3", components: 1, data: FieldData::F64(&buf.density) },
-            Field { name: "species", unit: "-", components: 1, data: FieldData::U32(&buf.species) },
-            Field { name: "particles_per_parcel", unit: "-", components: 1, data: FieldData::F64(&pr.np) },
-            Field { name: "id", unit: "-", components: 1, data: FieldData::U64(&pr.id) },
-            Field { name: "tag", unit: "-", components: 1, data: FieldData::U32(&pr.tag) },
+            Field {
+                name: "velocity",
+                unit: "m/s",
+                components: 3,
+                data: FieldData::F64(&buf.vel),
+            },
+            Field {
+                name: "diameter",
+                unit: "m",
+                components: 1,
+                data: FieldData::F64(&pr.diameter),
+            },
+            Field {
+                name: "density",
+                unit: "kg/m3",
+                components: 1,
+                data: FieldData::F64(&buf.density),
+            },
+            Field {
+                name: "species",
+                unit: "-",
+                components: 1,
+                data: FieldData::U32(&buf.species),
+            },
+            Field {
+                name: "particles_per_parcel",
+                unit: "-",
+                components: 1,
+                data: FieldData::F64(&pr.np),
+            },
+            Field {
+                name: "id",
+                unit: "-",
+                components: 1,
+                data: FieldData::U64(&pr.id),
+            },
+            Field {
+                name: "tag",
+                unit: "-",
+                components: 1,
+                data: FieldData::U32(&pr.tag),
+            },
         ],
     };
     if let Some(series) = series.as_mut() {
@@ -164,13 +245,29 @@ pub fn default_out_dir(scene: &Scene) -> PathBuf {
 
 /// Runs `scene` to its end time, writing every output file into `out`.
 /// `case_text` is hashed into the summary.
-pub fn run(scene: &Scene, case_text: &str, out: &Path, progress: Progress) -> Result<Summary, RunError> {
+pub fn run(
+    scene: &Scene,
+    case_text: &str,
+    out: &Path,
+    progress: Progress,
+) -> Result<Summary, RunError> {
     let wall = Instant::now();
     let mut sim = Simulation::new(scene).map_err(RunError::Setup)?;
-    std::fs::create_dir_all(out).map_err(|e| IoError::Io { path: out.to_path_buf(), source: e })?;
-    let mut series = if scene.output.vtu { Some(Series::create(out.join("series.pvd"))?) } else { None };
+    std::fs::create_dir_all(out).map_err(|e| IoError::Io {
+        path: out.to_path_buf(),
+        source: e,
+    })?;
+    let mut series = if scene.output.vtu {
+        Some(Series::create(out.join("series.pvd"))?)
+    } else {
+        None
+    };
     let mut h5 = if scene.output.hdf5 {
-        Some(ResultsFile::create(out.join("results.h5"), &scene.name, SOLVER_VERSION)?)
+        Some(ResultsFile::create(
+            out.join("results.h5"),
+            &scene.name,
+            SOLVER_VERSION,
+        )?)
     } else {
         None
     };

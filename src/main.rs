@@ -14,7 +14,11 @@ use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 #[derive(Parser)]
-#[command(name = "cpfd", version, about = "CPFD / MP-PIC solver for dense particle–fluid and granular flow")]
+#[command(
+    name = "cpfd",
+    version,
+    about = "CPFD / MP-PIC solver for dense particle–fluid and granular flow"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -76,8 +80,10 @@ fn run(case: PathBuf, out: Option<PathBuf>, quiet: bool) -> ExitCode {
     let bar = if !quiet && tty {
         let b = ProgressBar::new(1_000_000);
         b.set_style(
-            ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:40} t = {msg} (ETA {eta})")
-                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+            ProgressStyle::with_template(
+                "{spinner} [{elapsed_precise}] {bar:40} t = {msg} (ETA {eta})",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
         );
         Some(b)
     } else {
@@ -90,8 +96,13 @@ fn run(case: PathBuf, out: Option<PathBuf>, quiet: bool) -> ExitCode {
         let frac = (sim.time / end).clamp(0.0, 1.0);
         if let Some(b) = &bar {
             b.set_position((frac * 1e6) as u64);
-            b.set_message(format!("{:.4e} s / {:.4e} s, step {}, Δt {:.2e} s ({})", sim.time, end, sim.steps, sim.dt, sim.dt_limit));
-        } else if !quiet && (frac - last_fraction >= 0.1 || last_log.elapsed() > Duration::from_secs(30)) {
+            b.set_message(format!(
+                "{:.4e} s / {:.4e} s, step {}, Δt {:.2e} s ({})",
+                sim.time, end, sim.steps, sim.dt, sim.dt_limit
+            ));
+        } else if !quiet
+            && (frac - last_fraction >= 0.1 || last_log.elapsed() > Duration::from_secs(30))
+        {
             last_fraction = frac;
             last_log = Instant::now();
             eprintln!(
@@ -186,7 +197,10 @@ fn check(case: PathBuf) -> ExitCode {
     }
     println!("models:");
     match &scene.fluid {
-        Some(f) => println!("  fluid: ρ {} kg/m³, μ {} Pa·s (projection, implicit drag)", f.density, f.viscosity),
+        Some(f) => println!(
+            "  fluid: ρ {} kg/m³, μ {} Pa·s (projection, implicit drag)",
+            f.density, f.viscosity
+        ),
         None => println!("  fluid: none (no fluid solve, no drag)"),
     }
     if scene.fluid.is_some() {
@@ -212,7 +226,10 @@ fn check(case: PathBuf) -> ExitCode {
         scene.solids.len()
     );
     println!("  monitors: {}", scene.monitors.len());
-    println!("first time step: {:.4e} s, limited by {}", sim.dt, sim.dt_limit);
+    println!(
+        "first time step: {:.4e} s, limited by {}",
+        sim.dt, sim.dt_limit
+    );
     let mem = sim.memory_bytes();
     println!(
         "memory estimate: {:.1} MiB ({} B per parcel, {} B per cell)",

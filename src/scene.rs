@@ -101,13 +101,28 @@ pub enum SizeDistribution {
     /// Uniform in diameter between `min` and `max`.
     Uniform { min: f64, max: f64, basis: Basis },
     /// Normal in diameter, truncated to [min, max].
-    Normal { mean: f64, std_dev: f64, min: f64, max: f64, basis: Basis },
+    Normal {
+        mean: f64,
+        std_dev: f64,
+        min: f64,
+        max: f64,
+        basis: Basis,
+    },
     /// Log-normal: ln d normal with median `median` and geometric standard
     /// deviation `geometric_std` (> 1), truncated to [min, max].
-    LogNormal { median: f64, geometric_std: f64, min: f64, max: f64, basis: Basis },
+    LogNormal {
+        median: f64,
+        geometric_std: f64,
+        min: f64,
+        max: f64,
+        basis: Basis,
+    },
     /// Tabulated cumulative curve: `(diameter, fraction finer)` pairs,
     /// increasing, first fraction 0 and last 1, linear between points.
-    Sieve { points: Vec<(f64, f64)>, basis: Basis },
+    Sieve {
+        points: Vec<(f64, f64)>,
+        basis: Basis,
+    },
 }
 
 /// A region initially filled with parcels of one species.
@@ -256,12 +271,25 @@ pub struct MonitorSpec {
 #[derive(Debug, Clone, PartialEq)]
 pub enum MonitorKind {
     /// Mass of solids [kg] of all species (or one) whose parcels are inside the box.
-    SolidsMass { min: Vec3, max: Vec3, species: Option<usize> },
+    SolidsMass {
+        min: Vec3,
+        max: Vec3,
+        species: Option<usize>,
+    },
     /// Cumulative solids mass [kg] that crossed the plane `x[axis] = position`
     /// in the + direction minus the − direction, and its rate [kg/s].
-    SolidsFlux { axis: usize, position: f64, species: Option<usize> },
+    SolidsFlux {
+        axis: usize,
+        position: f64,
+        species: Option<usize>,
+    },
     /// Fluid pressure [Pa] at a point (trilinear from cell centres).
     Pressure { point: Vec3 },
     /// Solids volume fraction at `points` equally spaced points from `start` to `end`.
-    VolumeFractionLine { start: Vec3, end: Vec3, points: usize, species: Option<usize> },
+    VolumeFractionLine {
+        start: Vec3,
+        end: Vec3,
+        points: usize,
+        species: Option<usize>,
+    },
 }

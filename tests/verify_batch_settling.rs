@@ -38,19 +38,30 @@ fn interface_height(sim: &Simulation, level: f64) -> f64 {
 #[test]
 #[ignore = "KNOWN FAILURE (issue 2 open): a lateral-flow instability starts at the suspension's top interface after ≈ 12 s and mixes the column; the fitted speed is off by −58 %"]
 fn top_interface_falls_at_hindered_stokes_velocity() {
-    let (rho_f, mu, rho_p, d, theta): (f64, f64, f64, f64, f64) = (992.0, 0.0667, 2440.0, 150e-6, 0.10);
+    let (rho_f, mu, rho_p, d, theta): (f64, f64, f64, f64, f64) =
+        (992.0, 0.0667, 2440.0, 150e-6, 0.10);
     let vs = G * d * d * (rho_p - rho_f) / (18.0 * mu);
     let expect = vs * (1.0 - theta).powf(4.65);
     let (lx, lz, nz) = (0.02, 0.10, 40);
     let mut s = base_scene([lx, lx, lz], [4, 4, nz], Some(liquid(rho_f, mu)));
     s.species = vec![species("glass", rho_p, d)];
-    s.stress = Some(StressSpec { ps: 10.0, beta: 3.0, theta_cp: 0.6, epsilon: 1e-7, restitution: 0.5 });
+    s.stress = Some(StressSpec {
+        ps: 10.0,
+        beta: 3.0,
+        theta_cp: 0.6,
+        epsilon: 1e-7,
+        restitution: 0.5,
+    });
     s.fills = vec![Fill {
         species: 0,
-        region: Region::Box { min: [0.0; 3], max: [lx, lx, 0.08] },
+        region: Region::Box {
+            min: [0.0; 3],
+            max: [lx, lx, 0.08],
+        },
         volume_fraction: theta,
         velocity: [0.0; 3],
-        placement: Placement::Lattice, parcels: ParcelCount::PerCell(27.0),
+        placement: Placement::Lattice,
+        parcels: ParcelCount::PerCell(27.0),
         tag: 0,
     }];
     s.time.max_dt = 0.5;
@@ -67,7 +78,9 @@ fn top_interface_falls_at_hindered_stokes_velocity() {
     });
     eprintln!("samples (t, z): {samples:?}");
     let n = samples.len() as f64;
-    let (st, sz) = samples.iter().fold((0.0, 0.0), |a, s| (a.0 + s.0, a.1 + s.1));
+    let (st, sz) = samples
+        .iter()
+        .fold((0.0, 0.0), |a, s| (a.0 + s.0, a.1 + s.1));
     let (mt, mz) = (st / n, sz / n);
     let (mut num, mut den) = (0.0, 0.0);
     for (t, z) in &samples {

@@ -17,13 +17,23 @@ fn packed_bed_stays_put_and_stress_carries_buoyant_weight() {
     let mut s = base_scene([lx, lx, lz], [2, 2, nz], Some(liquid(rho_f, mu)));
     s.species = vec![species("glass", rho_p, d)];
     // Harris–Crighton constants in the range OpenFOAM's MPPIC tutorials use (targets.md).
-    s.stress = Some(StressSpec { ps: 10.0, beta: 3.0, theta_cp: 0.6, epsilon: 1e-7, restitution: 0.5 });
+    s.stress = Some(StressSpec {
+        ps: 10.0,
+        beta: 3.0,
+        theta_cp: 0.6,
+        epsilon: 1e-7,
+        restitution: 0.5,
+    });
     s.fills = vec![Fill {
         species: 0,
-        region: Region::Box { min: [0.0; 3], max: [lx, lx, 0.025] },
+        region: Region::Box {
+            min: [0.0; 3],
+            max: [lx, lx, 0.025],
+        },
         volume_fraction: 0.57,
         velocity: [0.0; 3],
-        placement: Placement::Lattice, parcels: ParcelCount::PerCell(16.0),
+        placement: Placement::Lattice,
+        parcels: ParcelCount::PerCell(16.0),
         tag: 0,
     }];
     s.time.max_dt = 1e-3;
@@ -37,7 +47,13 @@ fn packed_bed_stays_put_and_stress_carries_buoyant_weight() {
             vmax = vmax.max((v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt());
         }
     });
-    let drift = sim.parcels.pos.iter().zip(&z0).map(|(x, z)| (x[2] - z).abs()).fold(0.0, f64::max);
+    let drift = sim
+        .parcels
+        .pos
+        .iter()
+        .zip(&z0)
+        .map(|(x, z)| (x[2] - z).abs())
+        .fold(0.0, f64::max);
     // Fluid pressure: hydrostatic in ρf between the lowest and highest cells.
     let g = &sim.grid;
     let p = &sim.fluid.as_ref().unwrap().p;
@@ -60,8 +76,14 @@ fn packed_bed_stays_put_and_stress_carries_buoyant_weight() {
         100.0 * (dp - hydro) / hydro,
         100.0 * (base - weight) / weight
     );
-    assert!((dp - hydro).abs() / hydro < 0.01, "fluid pressure not hydrostatic");
-    assert!((base - weight).abs() / weight < 0.05, "bed stress does not carry the buoyant weight");
+    assert!(
+        (dp - hydro).abs() / hydro < 0.01,
+        "fluid pressure not hydrostatic"
+    );
+    assert!(
+        (base - weight).abs() / weight < 0.05,
+        "bed stress does not carry the buoyant weight"
+    );
     // At rest: no parcel faster than 1 mm/s (0.3 % of the 0.35 m/s it would
     // reach falling 6 mm freely), and none drifts more than a tenth of its diameter.
     assert!(vmax < 1e-3, "bed jitters: max parcel speed {vmax:e} m/s");

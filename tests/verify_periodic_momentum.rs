@@ -20,10 +20,14 @@ fn periodic_suspension(theta: f64, v0: f64, ppc: f64) -> Scene {
     s.species = vec![species("glass", 2440.0, 150e-6)];
     s.fills = vec![Fill {
         species: 0,
-        region: Region::Box { min: [0.0; 3], max: [0.02; 3] },
+        region: Region::Box {
+            min: [0.0; 3],
+            max: [0.02; 3],
+        },
         volume_fraction: theta,
         velocity: [v0, -0.5 * v0, 0.25 * v0],
-        placement: Placement::Lattice, parcels: ParcelCount::PerCell(ppc),
+        placement: Placement::Lattice,
+        parcels: ParcelCount::PerCell(ppc),
         tag: 0,
     }];
     s
@@ -43,7 +47,10 @@ fn momentum_conserved_and_slip_decays_exponentially() {
     s.time.max_dt = 0.01 / rate;
     let mut sim = Simulation::new(&s).unwrap();
     let total = |sim: &Simulation| {
-        let (f, p) = (sim.fluid.as_ref().unwrap().momentum(&sim.grid), sim.parcel_momentum());
+        let (f, p) = (
+            sim.fluid.as_ref().unwrap().momentum(&sim.grid),
+            sim.parcel_momentum(),
+        );
         [f[0] + p[0], f[1] + p[1], f[2] + p[2]]
     };
     let m0 = total(&sim);
@@ -57,7 +64,10 @@ fn momentum_conserved_and_slip_decays_exponentially() {
             worst_m = worst_m.max((m[a] - m0[a]).abs() / norm0);
         }
         // Mean slip along x: mass-averaged parcel velocity minus mean fluid velocity.
-        let (mf, mp) = (sim.fluid.as_ref().unwrap().momentum(&sim.grid)[0], sim.parcel_momentum()[0]);
+        let (mf, mp) = (
+            sim.fluid.as_ref().unwrap().momentum(&sim.grid)[0],
+            sim.parcel_momentum()[0],
+        );
         let mass_p = sim.solids_mass();
         let mass_f = 992.0 * (1.0 - theta) * 0.02f64.powi(3);
         let slip = mp / mass_p - mf / mass_f;
@@ -66,8 +76,18 @@ fn momentum_conserved_and_slip_decays_exponentially() {
             worst_slip = worst_slip.max((slip - expect).abs() / expect);
         }
     });
-    eprintln!("momentum drift {worst_m:e}, slip deviation {:.3} %", 100.0 * worst_slip);
-    assert!(worst_m < 1e-10, "total momentum drifted by {worst_m:e} (relative)");
-    assert!(worst_slip < 0.02, "slip deviates from exp(−D(1+Φ)t) by {:.2} %", 100.0 * worst_slip);
+    eprintln!(
+        "momentum drift {worst_m:e}, slip deviation {:.3} %",
+        100.0 * worst_slip
+    );
+    assert!(
+        worst_m < 1e-10,
+        "total momentum drifted by {worst_m:e} (relative)"
+    );
+    assert!(
+        worst_slip < 0.02,
+        "slip deviates from exp(−D(1+Φ)t) by {:.2} %",
+        100.0 * worst_slip
+    );
     assert_mass_balance(&sim);
 }

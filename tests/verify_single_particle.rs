@@ -18,7 +18,8 @@ fn one_particle(fluid: FluidSpec, rho_p: f64, d: f64, max_dt: f64) -> Simulation
     s.drag.hindrance = Hindrance::None;
     s.time.max_dt = max_dt;
     let mut sim = Simulation::new(&s).unwrap();
-    sim.parcels.push([0.041, 0.039, 0.2], [0.0; 3], d, 1.0, 0, 0, 0);
+    sim.parcels
+        .push([0.041, 0.039, 0.2], [0.0; 3], d, 1.0, 0, 0, 0);
     sim.balance.parcels_injected = 1;
     sim.balance.mass_injected = sim.solids_mass();
     sim.map_to_grid();
@@ -34,7 +35,10 @@ fn stokes_terminal_velocity_and_response_time() {
     let vt = G * d * d * (rho_p - rho_f) / (18.0 * mu);
     let tau = rho_p * d * d / (18.0 * mu);
     let re = rho_f * vt * d / mu;
-    assert!(0.15 * re.powf(0.687) < 1e-3, "not in the Stokes regime: Re = {re}");
+    assert!(
+        0.15 * re.powf(0.687) < 1e-3,
+        "not in the Stokes regime: Re = {re}"
+    );
     let mut sim = one_particle(liquid(rho_f, mu), rho_p, d, tau / 200.0);
     let mut worst: f64 = 0.0;
     run_until(&mut sim, 5.0 * tau, |s| {
@@ -45,14 +49,27 @@ fn stokes_terminal_velocity_and_response_time() {
             worst = worst.max((v - expect).abs() / vt);
         }
     });
-    eprintln!("Stokes approach: worst deviation {:.3} % of vt", 100.0 * worst);
-    assert!(worst < 0.01, "approach deviates by {:.3} % of vt", 100.0 * worst);
+    eprintln!(
+        "Stokes approach: worst deviation {:.3} % of vt",
+        100.0 * worst
+    );
+    assert!(
+        worst < 0.01,
+        "approach deviates by {:.3} % of vt",
+        100.0 * worst
+    );
     // Then the terminal velocity itself, with large steps (Δt ≫ τp: implicit drag).
     sim.scene.time.max_dt = 20.0 * tau;
     run_until(&mut sim, 400.0 * tau, |_| {});
     let v = -sim.parcels.vel[0][2];
-    eprintln!("Stokes terminal: {v:e} vs {vt:e} m/s ({:.3} %)", 100.0 * (v - vt) / vt);
-    assert!((v - vt).abs() / vt < 0.01, "terminal velocity {v:e} m/s vs Stokes {vt:e} m/s");
+    eprintln!(
+        "Stokes terminal: {v:e} vs {vt:e} m/s ({:.3} %)",
+        100.0 * (v - vt) / vt
+    );
+    assert!(
+        (v - vt).abs() / vt < 0.01,
+        "terminal velocity {v:e} m/s vs Stokes {vt:e} m/s"
+    );
     assert_mass_balance(&sim);
 }
 
@@ -82,7 +99,13 @@ fn schiller_naumann_terminal_velocity_at_re_50() {
     let mut sim = one_particle(liquid(rho_f, mu), rho_p, d, 2e-4);
     run_until(&mut sim, 0.5, |_| {});
     let v = -sim.parcels.vel[0][2];
-    eprintln!("E9 terminal at Re {re:.1}: {v:e} vs {vt:e} m/s ({:.3} %)", 100.0 * (v - vt) / vt);
-    assert!((v - vt).abs() / vt < 0.01, "terminal velocity {v:e} m/s vs E9 {vt:e} m/s at Re {re:.1}");
+    eprintln!(
+        "E9 terminal at Re {re:.1}: {v:e} vs {vt:e} m/s ({:.3} %)",
+        100.0 * (v - vt) / vt
+    );
+    assert!(
+        (v - vt).abs() / vt < 0.01,
+        "terminal velocity {v:e} m/s vs E9 {vt:e} m/s at Re {re:.1}"
+    );
     assert_mass_balance(&sim);
 }

@@ -791,9 +791,15 @@ fn fill_placement_lattice_and_unknown_value() {
     let fill = |body: &str| {
         with_particles(&format!("[[fill]]\nspecies = \"glass\"\nregion = {{ shape = \"box\", min = [0, 0, 0], max = [0.02, 0.02, 0.08] }}\n{body}\n"))
     };
-    let s = ok(&fill("volume_fraction = 0.1\nparcels_per_cell = 8\nplacement = \"lattice\""));
+    let s = ok(&fill(
+        "volume_fraction = 0.1\nparcels_per_cell = 8\nplacement = \"lattice\"",
+    ));
     assert_eq!(s.fills[0].placement, Placement::Lattice);
-    let e = parse_case(&fill("volume_fraction = 0.1\nparcels_per_cell = 8\nplacement = \"grid\""), "t.toml").unwrap_err();
+    let e = parse_case(
+        &fill("volume_fraction = 0.1\nparcels_per_cell = 8\nplacement = \"grid\""),
+        "t.toml",
+    )
+    .unwrap_err();
     let msg = e.to_string();
     assert!(msg.contains("random") && msg.contains("lattice"), "{msg}");
 }

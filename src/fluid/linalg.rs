@@ -26,12 +26,16 @@ impl Reducer {
 
     /// Σ a, independent of the thread count.
     pub fn sum(&mut self, a: &[f64]) -> f64 {
-        a.par_chunks(BLOCK).map(|x| x.iter().sum::<f64>()).collect_into_vec(&mut self.parts);
+        a.par_chunks(BLOCK)
+            .map(|x| x.iter().sum::<f64>())
+            .collect_into_vec(&mut self.parts);
         self.parts.iter().sum()
     }
 }
 
 /// y ← y + α x
 pub fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
-    y.par_iter_mut().zip(x.par_iter()).for_each(|(yi, xi)| *yi += alpha * xi);
+    y.par_iter_mut()
+        .zip(x.par_iter())
+        .for_each(|(yi, xi)| *yi += alpha * xi);
 }

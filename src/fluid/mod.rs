@@ -37,8 +37,15 @@ pub const THETA_F_FLOOR: f64 = 0.05;
 /// Why the fluid step failed.
 #[derive(Debug, Clone, PartialEq)]
 pub enum FluidError {
-    PressureNotConverged { iterations: usize, residual: f64, tolerance: f64 },
-    NonFinite { what: &'static str, index: usize },
+    PressureNotConverged {
+        iterations: usize,
+        residual: f64,
+        tolerance: f64,
+    },
+    NonFinite {
+        what: &'static str,
+        index: usize,
+    },
 }
 
 impl std::fmt::Display for FluidError {
@@ -131,7 +138,13 @@ pub fn sync_periodic_faces(grid: &Grid, a: usize, field: &mut [f64]) {
 impl Fluid {
     pub fn new(grid: &Grid, spec: &FluidSpec, bc: [[Boundary; 2]; 3], gravity: Vec3) -> Self {
         let nc = grid.ncells();
-        let faces = |v: f64| [vec![v; grid.nfaces(0)], vec![v; grid.nfaces(1)], vec![v; grid.nfaces(2)]];
+        let faces = |v: f64| {
+            [
+                vec![v; grid.nfaces(0)],
+                vec![v; grid.nfaces(1)],
+                vec![v; grid.nfaces(2)],
+            ]
+        };
         let mut f = Fluid {
             rho: spec.density,
             mu: spec.viscosity,
@@ -235,7 +248,8 @@ impl Fluid {
             let n = grid.n[a];
             for s in 0..2 {
                 let i = if s == 0 { 0 } else { n };
-                if face_is_unknown(&self.bc, a, i, n) || matches!(self.bc[a][s], Boundary::Periodic) {
+                if face_is_unknown(&self.bc, a, i, n) || matches!(self.bc[a][s], Boundary::Periodic)
+                {
                     continue;
                 }
                 let sign = if s == 0 { 1.0 } else { -1.0 };
@@ -286,7 +300,10 @@ impl Fluid {
         } else {
             None
         };
-        (lo.map(|t| grid.cell(t[0], t[1], t[2])), hi.map(|t| grid.cell(t[0], t[1], t[2])))
+        (
+            lo.map(|t| grid.cell(t[0], t[1], t[2])),
+            hi.map(|t| grid.cell(t[0], t[1], t[2])),
+        )
     }
 
     /// Pressure at the boundary face if it is an outlet.
@@ -420,7 +437,9 @@ impl Fluid {
                 let mut t2 = ijk;
                 t2[a] = a_hi;
                 t2[b] = edge_b;
-                let vb = 0.5 * (self.u[b][grid.face(b, t1[0], t1[1], t1[2])] + self.u[b][grid.face(b, t2[0], t2[1], t2[2])]);
+                let vb = 0.5
+                    * (self.u[b][grid.face(b, t1[0], t1[1], t1[2])]
+                        + self.u[b][grid.face(b, t2[0], t2[1], t2[2])]);
                 match nbr {
                     Some(t) => {
                         let fn_ = grid.face(a, t[0], t[1], t[2]);
@@ -428,7 +447,11 @@ impl Fluid {
                         let th = 0.5 * (th0 + self.theta_ff[a][fn_].max(THETA_F_FLOOR));
                         let flux = rho * th * vb;
                         // Outward flux through this edge (sgn = +1 high side).
-                        let adv = if sgn * flux > 0.0 { flux * u0 } else { flux * un };
+                        let adv = if sgn * flux > 0.0 {
+                            flux * u0
+                        } else {
+                            flux * un
+                        };
                         e -= sgn * adv / h;
                         e += mu * th * (un - u0) / (h * h);
                     }
@@ -478,29 +501,39 @@ impl Fluid {
         max_iter: usize,
     ) -> Result<(), FluidError> {
         let rho = self.rho;
-        let dt_theta = if self.dt_theta > 0.0 { self.dt_theta } else { dt };
+        let dt_theta = if self.dt_theta > 0.0 {
+            self.dt_theta
+        } else {
+            dt
+        };
         // Predictor.
         for a in 0..3 {
             let n = grid.n[a];
             let mut uhat = std::mem::take(&mut self.uhat[a]);
             let mut d = std::mem::take(&mut self.d[a]);
             let this = &*self;
-            uhat.par_iter_mut().zip(d.par_iter_mut()).enumerate().for_each(|(f, (uh, dd))| {
-                let ijk = grid.face_ijk(a, f);
-                if !face_is_unknown(&this.bc, a, ijk[a], n) {
-                    *uh = this.u[a][f];
-                    *dd = 0.0;
-                    return;
-                }
-                let th = this.theta_ff[a][f].max(THETA_F_FLOOR);
-                let th_old = this.theta_ff_old[a][f].max(THETA_F_FLOOR);
-                let e = this.explicit_terms(grid, a, ijk);
-                let rhs = rho * th_old * this.u[a][f] / dt + e + th * rho * gravity[a] + this.src[a][f]
-                    - this.grad_p[a][f];
-                let diag = rho * th / dt + this.beta[a][f];
-                *uh = rhs / diag;
-                *dd = 1.0 / diag;
-            });
+            uhat.par_iter_mut()
+                .zip(d.par_iter_mut())
+                .enumerate()
+                .for_each(|(f, (uh, dd))| {
+                    let ijk = grid.face_ijk(a, f);
+                    if !face_is_unknown(&this.bc, a, ijk[a], n) {
+                        *uh = this.u[a][f];
+                        *dd = 0.0;
+                        return;
+                    }
+                    let th = this.theta_ff[a][f].max(THETA_F_FLOOR);
+                    let th_old = this.theta_ff_old[a][f].max(THETA_F_FLOOR);
+                    let e = this.explicit_terms(grid, a, ijk);
+                    let rhs = rho * th_old * this.u[a][f] / dt
+                        + e
+                        + th * rho * gravity[a]
+                        + this.src[a][f]
+                        - this.grad_p[a][f];
+                    let diag = rho * th / dt + this.beta[a][f];
+                    *uh = rhs / diag;
+                    *dd = 1.0 / diag;
+                });
             self.uhat[a] = uhat;
             self.d[a] = d;
         }
@@ -515,8 +548,13 @@ impl Fluid {
             kf.par_iter_mut().enumerate().for_each(|(f, k)| {
                 let ijk = grid.face_ijk(a, f);
                 let boundary = ijk[a] == 0 || ijk[a] == n;
-                let dist = if boundary && !matches!(this.bc[a][0], Boundary::Periodic) { 0.5 * h } else { h };
-                *k = area * face_open[a][f] * this.theta_ff[a][f].max(THETA_F_FLOOR) * this.d[a][f] / dist;
+                let dist = if boundary && !matches!(this.bc[a][0], Boundary::Periodic) {
+                    0.5 * h
+                } else {
+                    h
+                };
+                *k = area * face_open[a][f] * this.theta_ff[a][f].max(THETA_F_FLOOR) * this.d[a][f]
+                    / dist;
             });
             self.kf[a] = kf;
         }
@@ -536,16 +574,22 @@ impl Fluid {
                     }
                     let f_lo = grid.face(a, ijk[0], ijk[1], ijk[2]);
                     let f_hi = grid.face(a, hi[0], hi[1], hi[2]);
-                    let flux = |f: usize| area * face_open[a][f] * this.theta_ff[a][f].max(THETA_F_FLOOR) * this.uhat[a][f];
+                    let flux = |f: usize| {
+                        area * face_open[a][f]
+                            * this.theta_ff[a][f].max(THETA_F_FLOOR)
+                            * this.uhat[a][f]
+                    };
                     out += flux(f_hi) - flux(f_lo);
                 }
                 // θf changed by the parcels' move of the previous step, over its Δt.
-                let dtheta = (this.theta_f[c] - this.theta_f_old[c]) * vol * cell_open[c] / dt_theta;
+                let dtheta =
+                    (this.theta_f[c] - this.theta_f_old[c]) * vol * cell_open[c] / dt_theta;
                 *r = -(out + dtheta);
             });
             self.rhs = rhs;
         }
-        let has_dirichlet = (0..3).any(|a| (0..2).any(|s| matches!(self.bc[a][s], Boundary::PressureOutlet { .. })));
+        let has_dirichlet = (0..3)
+            .any(|a| (0..2).any(|s| matches!(self.bc[a][s], Boundary::PressureOutlet { .. })));
         if !has_dirichlet {
             let m = self.red.sum(&self.rhs) / grid.ncells() as f64;
             self.rhs.iter_mut().for_each(|r| *r -= m);
@@ -556,7 +600,10 @@ impl Fluid {
         solved?;
         // Correct pressure and velocity.
         let pp = &self.pp;
-        self.p.par_iter_mut().zip(pp.par_iter()).for_each(|(p, q)| *p += q);
+        self.p
+            .par_iter_mut()
+            .zip(pp.par_iter())
+            .for_each(|(p, q)| *p += q);
         for a in 0..3 {
             let n = grid.n[a];
             let h = grid.h[a];
@@ -588,7 +635,10 @@ impl Fluid {
         self.update_pressure_gradient(grid);
         for a in 0..3 {
             if let Some(i) = self.u[a].iter().position(|v| !v.is_finite()) {
-                return Err(FluidError::NonFinite { what: "fluid velocity", index: i });
+                return Err(FluidError::NonFinite {
+                    what: "fluid velocity",
+                    index: i,
+                });
             }
         }
         Ok(())
@@ -640,7 +690,13 @@ impl Fluid {
         });
     }
 
-    fn solve_pressure(&mut self, grid: &Grid, tol: f64, max_iter: usize, dirichlet: bool) -> Result<(), FluidError> {
+    fn solve_pressure(
+        &mut self,
+        grid: &Grid,
+        tol: f64,
+        max_iter: usize,
+        dirichlet: bool,
+    ) -> Result<(), FluidError> {
         // Jacobi preconditioner: the diagonal of L.
         let ones_like = {
             let mut diag = std::mem::take(&mut self.diag);
@@ -661,8 +717,12 @@ impl Fluid {
                         t[a] = 0;
                         f_hi = grid.face(a, t[0], t[1], t[2]);
                     }
-                    let lo_ok = ijk[a] > 0 || periodic || matches!(bc[a][0], Boundary::PressureOutlet { .. });
-                    let hi_ok = ijk[a] + 1 < n || periodic || matches!(bc[a][1], Boundary::PressureOutlet { .. });
+                    let lo_ok = ijk[a] > 0
+                        || periodic
+                        || matches!(bc[a][0], Boundary::PressureOutlet { .. });
+                    let hi_ok = ijk[a] + 1 < n
+                        || periodic
+                        || matches!(bc[a][1], Boundary::PressureOutlet { .. });
                     if lo_ok {
                         s += kf[a][f_lo];
                     }
@@ -681,7 +741,10 @@ impl Fluid {
         self.last_residual = 0.0;
         if bnorm == 0.0 || !bnorm.is_finite() {
             if !bnorm.is_finite() {
-                return Err(FluidError::NonFinite { what: "pressure right-hand side", index: 0 });
+                return Err(FluidError::NonFinite {
+                    what: "pressure right-hand side",
+                    index: 0,
+                });
             }
             return Ok(());
         }
@@ -691,10 +754,17 @@ impl Fluid {
         let mut s = std::mem::take(&mut self.s);
         let mut x = std::mem::take(&mut self.pp);
         r.copy_from_slice(&self.rhs);
-        z.par_iter_mut().zip(r.par_iter()).zip(self.diag.par_iter()).for_each(|((z, r), d)| *z = r / d);
+        z.par_iter_mut()
+            .zip(r.par_iter())
+            .zip(self.diag.par_iter())
+            .for_each(|((z, r), d)| *z = r / d);
         s.copy_from_slice(&z);
         let mut rz = self.red.dot(&r, &z);
-        let mut result = Err(FluidError::PressureNotConverged { iterations: max_iter, residual: 1.0, tolerance: tol });
+        let mut result = Err(FluidError::PressureNotConverged {
+            iterations: max_iter,
+            residual: 1.0,
+            tolerance: tol,
+        });
         for it in 1..=max_iter {
             self.apply_operator(grid, &s, &mut q);
             let sq = self.red.dot(&s, &q);
@@ -703,7 +773,11 @@ impl Fluid {
                 result = if res <= tol.sqrt() {
                     Ok(())
                 } else {
-                    Err(FluidError::PressureNotConverged { iterations: it, residual: res, tolerance: tol })
+                    Err(FluidError::PressureNotConverged {
+                        iterations: it,
+                        residual: res,
+                        tolerance: tol,
+                    })
                 };
                 self.last_iterations = it;
                 self.last_residual = res;
@@ -720,14 +794,23 @@ impl Fluid {
                 break;
             }
             if it == max_iter {
-                result = Err(FluidError::PressureNotConverged { iterations: it, residual: res, tolerance: tol });
+                result = Err(FluidError::PressureNotConverged {
+                    iterations: it,
+                    residual: res,
+                    tolerance: tol,
+                });
                 break;
             }
-            z.par_iter_mut().zip(r.par_iter()).zip(self.diag.par_iter()).for_each(|((z, r), d)| *z = r / d);
+            z.par_iter_mut()
+                .zip(r.par_iter())
+                .zip(self.diag.par_iter())
+                .for_each(|((z, r), d)| *z = r / d);
             let rz_new = self.red.dot(&r, &z);
             let beta = rz_new / rz;
             rz = rz_new;
-            s.par_iter_mut().zip(z.par_iter()).for_each(|(s, z)| *s = z + beta * *s);
+            s.par_iter_mut()
+                .zip(z.par_iter())
+                .for_each(|(s, z)| *s = z + beta * *s);
         }
         if !dirichlet {
             let m = self.red.sum(&x) / grid.ncells() as f64;
@@ -745,7 +828,10 @@ impl Fluid {
     pub fn max_rate(&self, grid: &Grid) -> f64 {
         let mut m: f64 = 0.0;
         for a in 0..3 {
-            let ma = self.u[a].par_iter().map(|v| v.abs()).reduce(|| 0.0, f64::max);
+            let ma = self.u[a]
+                .par_iter()
+                .map(|v| v.abs())
+                .reduce(|| 0.0, f64::max);
             m = m.max(ma / grid.h[a]);
         }
         m
@@ -759,7 +845,8 @@ impl Fluid {
                 let mut hi = ijk;
                 hi[a] += 1;
                 v[a] = 0.5
-                    * (self.u[a][grid.face(a, ijk[0], ijk[1], ijk[2])] + self.u[a][grid.face(a, hi[0], hi[1], hi[2])]);
+                    * (self.u[a][grid.face(a, ijk[0], ijk[1], ijk[2])]
+                        + self.u[a][grid.face(a, hi[0], hi[1], hi[2])]);
             }
         });
     }

@@ -68,7 +68,11 @@ impl Geometry {
             periodic,
             solids: solids.to_vec(),
             cell_open: vec![1.0; grid.ncells()],
-            face_open: [vec![1.0; grid.nfaces(0)], vec![1.0; grid.nfaces(1)], vec![1.0; grid.nfaces(2)]],
+            face_open: [
+                vec![1.0; grid.nfaces(0)],
+                vec![1.0; grid.nfaces(1)],
+                vec![1.0; grid.nfaces(2)],
+            ],
         };
         if !solids.is_empty() {
             g.compute_open_fractions(grid);
@@ -78,7 +82,10 @@ impl Geometry {
 
     /// Signed distance to the nearest internal solid (∞ when there is none).
     pub fn solid_distance(&self, x: Vec3) -> f64 {
-        self.solids.iter().map(|s| solid_distance(s, x)).fold(f64::INFINITY, f64::min)
+        self.solids
+            .iter()
+            .map(|s| solid_distance(s, x))
+            .fold(f64::INFINITY, f64::min)
     }
 
     /// Outward normal of the solids' surface at `x` (from the distance gradient).
@@ -110,7 +117,8 @@ impl Geometry {
                 let sub = [s % m, (s / m) % m, s / (m * m)];
                 let mut x = [0.0; 3];
                 for a in 0..3 {
-                    x[a] = grid.origin[a] + (ijk[a] as f64 + (sub[a] as f64 + 0.5) * inv) * grid.h[a];
+                    x[a] =
+                        grid.origin[a] + (ijk[a] as f64 + (sub[a] as f64 + 0.5) * inv) * grid.h[a];
                 }
                 if self.solid_distance(x) > 0.0 {
                     open += 1;
@@ -126,8 +134,10 @@ impl Geometry {
                 for s in 0..m * m {
                     let mut x = [0.0; 3];
                     x[axis] = grid.origin[axis] + ijk[axis] as f64 * grid.h[axis];
-                    x[b] = grid.origin[b] + (ijk[b] as f64 + ((s % m) as f64 + 0.5) * inv) * grid.h[b];
-                    x[c] = grid.origin[c] + (ijk[c] as f64 + ((s / m) as f64 + 0.5) * inv) * grid.h[c];
+                    x[b] =
+                        grid.origin[b] + (ijk[b] as f64 + ((s % m) as f64 + 0.5) * inv) * grid.h[b];
+                    x[c] =
+                        grid.origin[c] + (ijk[c] as f64 + ((s / m) as f64 + 0.5) * inv) * grid.h[c];
                     if self.solid_distance(x) > 0.0 {
                         open += 1;
                     }
@@ -157,7 +167,14 @@ impl Geometry {
     /// tangential retention `et`. The result never lies inside a wall,
     /// whatever the step length: the path is traced so that no solid can be
     /// crossed (sphere tracing on the distance), and domain faces are planes.
-    pub fn move_parcel(&self, x: &mut Vec3, v: &mut Vec3, dt: f64, en: f64, et: f64) -> WallOutcome {
+    pub fn move_parcel(
+        &self,
+        x: &mut Vec3,
+        v: &mut Vec3,
+        dt: f64,
+        en: f64,
+        et: f64,
+    ) -> WallOutcome {
         let mut remaining = dt;
         // A parcel bounces at most a few times per step; the cap is a guard.
         for _ in 0..8 {
@@ -171,7 +188,11 @@ impl Geometry {
                 if self.periodic[a] || v[a] == 0.0 {
                     continue;
                 }
-                let (side, plane) = if v[a] > 0.0 { (1, self.hi[a]) } else { (0, self.lo[a]) };
+                let (side, plane) = if v[a] > 0.0 {
+                    (1, self.hi[a])
+                } else {
+                    (0, self.lo[a])
+                };
                 let t = ((plane - x[a]) / v[a]).max(0.0);
                 if t < t_hit {
                     t_hit = t;
@@ -265,7 +286,10 @@ mod tests {
         let mut x = [0.5, 0.5, 0.5];
         let mut v = [1e6, -3e5, 7e5];
         for _ in 0..100 {
-            assert_eq!(geo.move_parcel(&mut x, &mut v, 1.0, 1.0, 1.0), WallOutcome::Inside);
+            assert_eq!(
+                geo.move_parcel(&mut x, &mut v, 1.0, 1.0, 1.0),
+                WallOutcome::Inside
+            );
             assert!(geo.is_open(x), "{x:?}");
         }
     }
@@ -283,7 +307,10 @@ mod tests {
     #[test]
     fn solid_box_is_not_crossed_and_fractions_are_exact() {
         let g = Grid::new([0.0; 3], [1.0; 3], [4, 4, 4], [false; 3]);
-        let solid = Solid::Box { min: [0.0, 0.0, 0.0], max: [1.0, 1.0, 0.375] };
+        let solid = Solid::Box {
+            min: [0.0, 0.0, 0.0],
+            max: [1.0, 1.0, 0.375],
+        };
         let geo = Geometry::new(&g, &[[Boundary::Wall; 2]; 3], &[solid]);
         // Cells of the second layer are half open (0.25..0.5, solid below 0.375).
         approx::assert_relative_eq!(geo.cell_open[g.cell(1, 1, 1)], 0.5);

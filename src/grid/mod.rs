@@ -27,8 +27,17 @@ pub struct Grid {
 
 impl Grid {
     pub fn new(origin: Vec3, size: Vec3, n: [usize; 3], periodic: [bool; 3]) -> Self {
-        let h = [size[0] / n[0] as f64, size[1] / n[1] as f64, size[2] / n[2] as f64];
-        Grid { n, h, origin, periodic }
+        let h = [
+            size[0] / n[0] as f64,
+            size[1] / n[1] as f64,
+            size[2] / n[2] as f64,
+        ];
+        Grid {
+            n,
+            h,
+            origin,
+            periodic,
+        }
     }
     #[inline]
     pub fn ncells(&self) -> usize {

@@ -64,9 +64,21 @@ mod tests {
     fn dilute_limit_is_single_particle_stokes() {
         // Stokes: Dp = 18 μ / (ρp d²) = 1/τp.
         let (mu, rho_p, d) = (1e-3, 2500.0, 100e-6);
-        let dp = drag_per_mass(Hindrance::GidaspowEttehadieh, 1000.0, mu, rho_p, d / 2.0, 0.0, 1.0);
+        let dp = drag_per_mass(
+            Hindrance::GidaspowEttehadieh,
+            1000.0,
+            mu,
+            rho_p,
+            d / 2.0,
+            0.0,
+            1.0,
+        );
         approx::assert_relative_eq!(dp, 18.0 * mu / (rho_p * d * d), max_relative = 1e-14);
-        for m in [Hindrance::RichardsonZaki, Hindrance::BarneaMizrahi, Hindrance::None] {
+        for m in [
+            Hindrance::RichardsonZaki,
+            Hindrance::BarneaMizrahi,
+            Hindrance::None,
+        ] {
             approx::assert_relative_eq!(hindrance(m, 1.0), 1.0, max_relative = 1e-14);
         }
     }
@@ -78,12 +90,20 @@ mod tests {
         approx::assert_relative_eq!(hindrance(Hindrance::RichardsonZaki, tf), tf.powi(-4));
         let tp: f64 = 0.04;
         let bm = (1.0 + tp.powf(1.0 / 3.0)) / (tf * tf) * (5.0 * tp / (3.0 * tf)).exp();
-        approx::assert_relative_eq!(hindrance(Hindrance::BarneaMizrahi, tf), bm, max_relative = 1e-12);
+        approx::assert_relative_eq!(
+            hindrance(Hindrance::BarneaMizrahi, tf),
+            bm,
+            max_relative = 1e-12
+        );
     }
 
     #[test]
     fn finite_at_and_beyond_close_pack() {
-        for m in [Hindrance::GidaspowEttehadieh, Hindrance::RichardsonZaki, Hindrance::BarneaMizrahi] {
+        for m in [
+            Hindrance::GidaspowEttehadieh,
+            Hindrance::RichardsonZaki,
+            Hindrance::BarneaMizrahi,
+        ] {
             for tf in [0.4, 0.3, 0.0, -0.1] {
                 assert!(hindrance(m, tf).is_finite());
             }
@@ -95,8 +115,24 @@ mod tests {
         // E9 jumps from 0.4384 to 0.44 at Re = 1000 (0.4 %); check nothing worse.
         let (rho_f, mu, rho_p, r) = (1.2, 1.8e-5, 2500.0, 2e-3);
         let slip = RE_NEWTON * mu / (2.0 * rho_f * r);
-        let below = drag_per_mass(Hindrance::None, rho_f, mu, rho_p, r, slip * (1.0 - 1e-9), 1.0);
-        let above = drag_per_mass(Hindrance::None, rho_f, mu, rho_p, r, slip * (1.0 + 1e-9), 1.0);
+        let below = drag_per_mass(
+            Hindrance::None,
+            rho_f,
+            mu,
+            rho_p,
+            r,
+            slip * (1.0 - 1e-9),
+            1.0,
+        );
+        let above = drag_per_mass(
+            Hindrance::None,
+            rho_f,
+            mu,
+            rho_p,
+            r,
+            slip * (1.0 + 1e-9),
+            1.0,
+        );
         assert!(((above - below) / above).abs() < 5e-3);
     }
 }

@@ -36,7 +36,13 @@ mod tests {
     use super::*;
 
     fn spec() -> StressSpec {
-        StressSpec { ps: 10.0, beta: 3.0, theta_cp: 0.6, epsilon: 1e-7, restitution: 0.5 }
+        StressSpec {
+            ps: 10.0,
+            beta: 3.0,
+            theta_cp: 0.6,
+            epsilon: 1e-7,
+            restitution: 0.5,
+        }
     }
 
     #[test]
@@ -48,7 +54,11 @@ mod tests {
             assert!(stress_derivative(&s, tp).is_finite());
         }
         // At close pack the floor gives Ps θ^β / (ε (1 − θ)).
-        approx::assert_relative_eq!(stress(&s, 0.6), 10.0 * 0.216 / (1e-7 * 0.4), max_relative = 1e-12);
+        approx::assert_relative_eq!(
+            stress(&s, 0.6),
+            10.0 * 0.216 / (1e-7 * 0.4),
+            max_relative = 1e-12
+        );
     }
 
     #[test]

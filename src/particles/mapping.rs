@@ -49,7 +49,13 @@ pub struct Mapper<'a> {
 
 /// 1-D nodes and weights along one axis.
 #[inline]
-fn axis_weights(s: f64, n: usize, centred: bool, periodic: bool, ends: [bool; 2]) -> ([usize; 2], [f64; 2]) {
+fn axis_weights(
+    s: f64,
+    n: usize,
+    centred: bool,
+    periodic: bool,
+    ends: [bool; 2],
+) -> ([usize; 2], [f64; 2]) {
     let i0f = s.floor();
     let f = s - i0f;
     let i0 = i0f as i64;
@@ -106,7 +112,10 @@ impl<'a> Mapper<'a> {
             Lattice::Cell => self.cell_open,
             Lattice::Face(a) => self.face_open[a],
         };
-        let mut st = Stencil { idx: [0; 8], w: [0.0; 8] };
+        let mut st = Stencil {
+            idx: [0; 8],
+            w: [0.0; 8],
+        };
         let mut sum = 0.0;
         for q in 0..8 {
             let (qi, qj, qk) = (q & 1, (q >> 1) & 1, (q >> 2) & 1);
@@ -151,7 +160,11 @@ pub struct Deposit {
 
 impl Deposit {
     pub fn new(len: usize, nq: usize) -> Self {
-        Deposit { len, nq, bufs: (0..CHUNKS).map(|_| vec![0.0; len * nq]).collect() }
+        Deposit {
+            len,
+            nq,
+            bufs: (0..CHUNKS).map(|_| vec![0.0; len * nq]).collect(),
+        }
     }
 
     /// Deposits parcels `0..n`: `f(p, &mut [f64; NQ])` gives each quantity's
@@ -214,7 +227,12 @@ mod tests {
         for s in 0..1000 {
             let t = s as f64 / 999.0;
             let x = [t * 1.0, (t * 7.0).fract() * 2.0, (t * 13.0).fract() * 3.0];
-            for lat in [Lattice::Cell, Lattice::Face(0), Lattice::Face(1), Lattice::Face(2)] {
+            for lat in [
+                Lattice::Cell,
+                Lattice::Face(0),
+                Lattice::Face(1),
+                Lattice::Face(2),
+            ] {
                 let st = m.stencil(lat, x);
                 worst = worst.max((st.w.iter().sum::<f64>() - 1.0).abs());
             }
@@ -227,7 +245,11 @@ mod tests {
         for periodic in [[false; 3], [true, false, true]] {
             let g = Grid::new([0.0; 3], [1.0, 2.0, 3.0], [3, 4, 5], periodic);
             let open = vec![1.0; g.ncells()];
-            let fo = [vec![1.0; g.nfaces(0)], vec![1.0; g.nfaces(1)], vec![1.0; g.nfaces(2)]];
+            let fo = [
+                vec![1.0; g.nfaces(0)],
+                vec![1.0; g.nfaces(1)],
+                vec![1.0; g.nfaces(2)],
+            ];
             assert!(mapper_for(&g, &open, &fo, [[false; 2]; 3]) < 1e-14);
         }
     }
@@ -236,29 +258,67 @@ mod tests {
     fn linear_field_is_interpolated_exactly_inside() {
         let g = Grid::new([0.0; 3], [1.0; 3], [4, 4, 4], [false; 3]);
         let open = vec![1.0; g.ncells()];
-        let fo = [vec![1.0; g.nfaces(0)], vec![1.0; g.nfaces(1)], vec![1.0; g.nfaces(2)]];
-        let m = Mapper { grid: &g, valid: FaceValidity { ends: [[false; 2]; 3] }, cell_open: &open, face_open: [&fo[0], &fo[1], &fo[2]] };
-        let field: Vec<f64> = (0..g.ncells()).map(|c| {
-            let x = g.cell_centre(g.cell_ijk(c));
-            1.0 + 2.0 * x[0] - x[1] + 0.5 * x[2]
-        }).collect();
+        let fo = [
+            vec![1.0; g.nfaces(0)],
+            vec![1.0; g.nfaces(1)],
+            vec![1.0; g.nfaces(2)],
+        ];
+        let m = Mapper {
+            grid: &g,
+            valid: FaceValidity {
+                ends: [[false; 2]; 3],
+            },
+            cell_open: &open,
+            face_open: [&fo[0], &fo[1], &fo[2]],
+        };
+        let field: Vec<f64> = (0..g.ncells())
+            .map(|c| {
+                let x = g.cell_centre(g.cell_ijk(c));
+                1.0 + 2.0 * x[0] - x[1] + 0.5 * x[2]
+            })
+            .collect();
         let x = [0.4, 0.55, 0.3];
-        approx::assert_relative_eq!(m.interpolate(Lattice::Cell, &field, x), 1.0 + 0.8 - 0.55 + 0.15, max_relative = 1e-12);
+        approx::assert_relative_eq!(
+            m.interpolate(Lattice::Cell, &field, x),
+            1.0 + 0.8 - 0.55 + 0.15,
+            max_relative = 1e-12
+        );
     }
 
     #[test]
     fn deposit_conserves_total_and_is_chunk_order_deterministic() {
         let g = Grid::new([0.0; 3], [1.0; 3], [3, 3, 3], [false; 3]);
         let open = vec![1.0; g.ncells()];
-        let fo = [vec![1.0; g.nfaces(0)], vec![1.0; g.nfaces(1)], vec![1.0; g.nfaces(2)]];
-        let m = Mapper { grid: &g, valid: FaceValidity { ends: [[false; 2]; 3] }, cell_open: &open, face_open: [&fo[0], &fo[1], &fo[2]] };
-        let pos: Vec<Vec3> = (0..101).map(|p| {
-            let t = p as f64 / 100.0;
-            [t, (t * 3.3).fract(), (t * 5.7).fract()]
-        }).collect();
+        let fo = [
+            vec![1.0; g.nfaces(0)],
+            vec![1.0; g.nfaces(1)],
+            vec![1.0; g.nfaces(2)],
+        ];
+        let m = Mapper {
+            grid: &g,
+            valid: FaceValidity {
+                ends: [[false; 2]; 3],
+            },
+            cell_open: &open,
+            face_open: [&fo[0], &fo[1], &fo[2]],
+        };
+        let pos: Vec<Vec3> = (0..101)
+            .map(|p| {
+                let t = p as f64 / 100.0;
+                [t, (t * 3.3).fract(), (t * 5.7).fract()]
+            })
+            .collect();
         let mut dep = Deposit::new(g.ncells(), 1);
         let mut out = vec![0.0; g.ncells()];
-        dep.run(pos.len(), |p| m.stencil(Lattice::Cell, pos[p]), |p, v| { v[0] = 1.0 + p as f64; true }, &mut [&mut out]);
+        dep.run(
+            pos.len(),
+            |p| m.stencil(Lattice::Cell, pos[p]),
+            |p, v| {
+                v[0] = 1.0 + p as f64;
+                true
+            },
+            &mut [&mut out],
+        );
         let total: f64 = out.iter().sum();
         approx::assert_relative_eq!(total, (1..=101).sum::<usize>() as f64, max_relative = 1e-13);
     }

@@ -42,7 +42,16 @@ impl Parcels {
     pub fn solids_volume(&self, p: usize) -> f64 {
         self.np[p] * self.particle_volume(p)
     }
-    pub fn push(&mut self, pos: Vec3, vel: Vec3, diameter: f64, np: f64, species: u32, id: u64, tag: u32) {
+    pub fn push(
+        &mut self,
+        pos: Vec3,
+        vel: Vec3,
+        diameter: f64,
+        np: f64,
+        species: u32,
+        id: u64,
+        tag: u32,
+    ) {
         self.pos.push(pos);
         self.vel.push(vel);
         self.diameter.push(diameter);

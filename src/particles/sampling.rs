@@ -30,16 +30,43 @@ impl DiameterSampler {
     pub fn new(dist: &SizeDistribution, want: Basis) -> Self {
         let (lo, hi, basis, pdf): (f64, f64, Basis, Box<dyn Fn(f64) -> f64>) = match dist {
             SizeDistribution::Fixed { diameter } => {
-                return DiameterSampler { d: vec![*diameter, *diameter], cdf: vec![0.0, 1.0] };
+                return DiameterSampler {
+                    d: vec![*diameter, *diameter],
+                    cdf: vec![0.0, 1.0],
+                };
             }
-            SizeDistribution::Uniform { min, max, basis } => (*min, *max, *basis, Box::new(|_| 1.0)),
-            SizeDistribution::Normal { mean, std_dev, min, max, basis } => {
+            SizeDistribution::Uniform { min, max, basis } => {
+                (*min, *max, *basis, Box::new(|_| 1.0))
+            }
+            SizeDistribution::Normal {
+                mean,
+                std_dev,
+                min,
+                max,
+                basis,
+            } => {
                 let (m, s) = (*mean, *std_dev);
-                (*min, *max, *basis, Box::new(move |d| std_normal_pdf((d - m) / s)))
+                (
+                    *min,
+                    *max,
+                    *basis,
+                    Box::new(move |d| std_normal_pdf((d - m) / s)),
+                )
             }
-            SizeDistribution::LogNormal { median, geometric_std, min, max, basis } => {
+            SizeDistribution::LogNormal {
+                median,
+                geometric_std,
+                min,
+                max,
+                basis,
+            } => {
                 let (m, s) = (median.ln(), geometric_std.ln());
-                (*min, *max, *basis, Box::new(move |d: f64| std_normal_pdf((d.ln() - m) / s) / d))
+                (
+                    *min,
+                    *max,
+                    *basis,
+                    Box::new(move |d: f64| std_normal_pdf((d.ln() - m) / s) / d),
+                )
             }
             SizeDistribution::Sieve { points, basis } => {
                 let pts = points.clone();
@@ -88,7 +115,10 @@ impl DiameterSampler {
 
     /// Diameter at cumulative fraction `u` in [0, 1).
     pub fn sample(&self, u: f64) -> f64 {
-        let i = self.cdf.partition_point(|&c| c <= u).clamp(1, self.cdf.len() - 1);
+        let i = self
+            .cdf
+            .partition_point(|&c| c <= u)
+            .clamp(1, self.cdf.len() - 1);
         let (c0, c1) = (self.cdf[i - 1], self.cdf[i]);
         let t = if c1 > c0 { (u - c0) / (c1 - c0) } else { 0.5 };
         self.d[i - 1] + t * (self.d[i] - self.d[i - 1])
@@ -114,7 +144,14 @@ mod tests {
 
     #[test]
     fn uniform_number_sampler_is_uniform() {
-        let s = DiameterSampler::new(&SizeDistribution::Uniform { min: 1.0, max: 2.0, basis: Basis::Number }, Basis::Number);
+        let s = DiameterSampler::new(
+            &SizeDistribution::Uniform {
+                min: 1.0,
+                max: 2.0,
+                basis: Basis::Number,
+            },
+            Basis::Number,
+        );
         approx::assert_relative_eq!(s.sample(0.25), 1.25, max_relative = 1e-9);
         approx::assert_relative_eq!(s.moment(1), 1.5, max_relative = 1e-9);
     }
@@ -122,14 +159,31 @@ mod tests {
     #[test]
     fn volume_basis_weights_by_d_cubed() {
         // Uniform by number on [1,2]: volume-weighted mean = ∫d⁴/∫d³ = (31/5)/(15/4).
-        let s = DiameterSampler::new(&SizeDistribution::Uniform { min: 1.0, max: 2.0, basis: Basis::Number }, Basis::Volume);
-        approx::assert_relative_eq!(s.moment(1), (31.0 / 5.0) / (15.0 / 4.0), max_relative = 1e-6);
+        let s = DiameterSampler::new(
+            &SizeDistribution::Uniform {
+                min: 1.0,
+                max: 2.0,
+                basis: Basis::Number,
+            },
+            Basis::Volume,
+        );
+        approx::assert_relative_eq!(
+            s.moment(1),
+            (31.0 / 5.0) / (15.0 / 4.0),
+            max_relative = 1e-6
+        );
     }
 
     #[test]
     fn sieve_reproduces_its_table() {
         let pts = vec![(0.2e-3, 0.0), (0.3e-3, 0.4), (0.6e-3, 1.0)];
-        let s = DiameterSampler::new(&SizeDistribution::Sieve { points: pts, basis: Basis::Volume }, Basis::Volume);
+        let s = DiameterSampler::new(
+            &SizeDistribution::Sieve {
+                points: pts,
+                basis: Basis::Volume,
+            },
+            Basis::Volume,
+        );
         approx::assert_relative_eq!(s.sample(0.4), 0.3e-3, max_relative = 1e-6);
         approx::assert_relative_eq!(s.sample(0.7), 0.45e-3, max_relative = 1e-6);
     }
@@ -137,7 +191,13 @@ mod tests {
     #[test]
     fn lognormal_median() {
         let s = DiameterSampler::new(
-            &SizeDistribution::LogNormal { median: 1e-4, geometric_std: 1.5, min: 1e-5, max: 1e-3, basis: Basis::Number },
+            &SizeDistribution::LogNormal {
+                median: 1e-4,
+                geometric_std: 1.5,
+                min: 1e-5,
+                max: 1e-3,
+                basis: Basis::Number,
+            },
             Basis::Number,
         );
         approx::assert_relative_eq!(s.sample(0.5), 1e-4, max_relative = 1e-3);

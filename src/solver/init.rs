@@ -19,7 +19,12 @@ pub struct FillReport {
 }
 
 /// Overlap of the box [lo, hi] with cell `ijk`: (min, max, volume).
-fn overlap(grid: &Grid, ijk: [usize; 3], lo: [f64; 3], hi: [f64; 3]) -> Option<([f64; 3], [f64; 3], f64)> {
+fn overlap(
+    grid: &Grid,
+    ijk: [usize; 3],
+    lo: [f64; 3],
+    hi: [f64; 3],
+) -> Option<([f64; 3], [f64; 3], f64)> {
     let mut mn = [0.0; 3];
     let mut mx = [0.0; 3];
     let mut v = 1.0;
@@ -42,11 +47,21 @@ fn overlap(grid: &Grid, ijk: [usize; 3], lo: [f64; 3], hi: [f64; 3]) -> Option<(
 /// counts are scaled so that each fill's solids volume is exactly
 /// `θp × (open volume of the region)`, the open volume of a cell part being
 /// its box volume times the cell's open fraction.
-pub fn fill_parcels(scene: &Scene, grid: &Grid, geo: &Geometry, parcels: &mut Parcels) -> Vec<FillReport> {
+pub fn fill_parcels(
+    scene: &Scene,
+    grid: &Grid,
+    geo: &Geometry,
+    parcels: &mut Parcels,
+) -> Vec<FillReport> {
     let mut reports = Vec::new();
     let mut next_id = parcels.id.iter().max().map(|m| m + 1).unwrap_or(0);
     for (fi, fill) in scene.fills.iter().enumerate() {
-        let mut rng = Pcg64::seed_from_u64(scene.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15).wrapping_add(fi as u64));
+        let mut rng = Pcg64::seed_from_u64(
+            scene
+                .seed
+                .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+                .wrapping_add(fi as u64),
+        );
         let (lo, hi) = fill.region.bounds();
         let species = &scene.species[fill.species];
         let basis = match fill.parcels {
@@ -84,7 +99,11 @@ pub fn fill_parcels(scene: &Scene, grid: &Grid, geo: &Geometry, parcels: &mut Pa
         let first = parcels.len();
         for (mn, mx, vo) in parts {
             let n = count_in(vo, &mut rng, per_volume);
-            let m = if fill.placement == Placement::Lattice { (n as f64).cbrt().floor() as usize } else { 0 };
+            let m = if fill.placement == Placement::Lattice {
+                (n as f64).cbrt().floor() as usize
+            } else {
+                0
+            };
             let m = if (m + 1).pow(3) <= n { m + 1 } else { m };
             for q in 0..n {
                 let mut x = [0.0; 3];
@@ -111,7 +130,15 @@ pub fn fill_parcels(scene: &Scene, grid: &Grid, geo: &Geometry, parcels: &mut Pa
                     continue;
                 }
                 let d = sampler.sample(rng.gen::<f64>());
-                parcels.push(x, fill.velocity, d, 1.0, fill.species as u32, next_id, fill.tag);
+                parcels.push(
+                    x,
+                    fill.velocity,
+                    d,
+                    1.0,
+                    fill.species as u32,
+                    next_id,
+                    fill.tag,
+                );
                 next_id += 1;
             }
         }
@@ -128,7 +155,9 @@ pub fn fill_parcels(scene: &Scene, grid: &Grid, geo: &Geometry, parcels: &mut Pa
                     }
                 }
                 ParcelCount::ParticlesPerParcel(_) => {
-                    let sum_vp: f64 = (first..parcels.len()).map(|p| parcels.particle_volume(p)).sum();
+                    let sum_vp: f64 = (first..parcels.len())
+                        .map(|p| parcels.particle_volume(p))
+                        .sum();
                     let np = v_target / sum_vp;
                     for p in first..parcels.len() {
                         parcels.np[p] = np;
@@ -137,7 +166,12 @@ pub fn fill_parcels(scene: &Scene, grid: &Grid, geo: &Geometry, parcels: &mut Pa
                 }
             }
         }
-        reports.push(FillReport { species: fill.species, parcels: created, real_particles: real, solids_volume: if created > 0 { v_target } else { 0.0 } });
+        reports.push(FillReport {
+            species: fill.species,
+            parcels: created,
+            real_particles: real,
+            solids_volume: if created > 0 { v_target } else { 0.0 },
+        });
     }
     reports
 }

@@ -64,7 +64,11 @@ pub struct SolverError {
 
 impl std::fmt::Display for SolverError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "solver failed at step {} (t = {:.6e} s): {}", self.step, self.time, self.message)
+        write!(
+            f,
+            "solver failed at step {} (t = {:.6e} s): {}",
+            self.step, self.time, self.message
+        )
     }
 }
 
@@ -95,7 +99,12 @@ pub struct Balance {
 }
 
 fn mapper<'a>(grid: &'a Grid, geo: &'a Geometry, valid: FaceValidity) -> Mapper<'a> {
-    Mapper { grid, valid, cell_open: &geo.cell_open, face_open: [&geo.face_open[0], &geo.face_open[1], &geo.face_open[2]] }
+    Mapper {
+        grid,
+        valid,
+        cell_open: &geo.cell_open,
+        face_open: [&geo.face_open[0], &geo.face_open[1], &geo.face_open[2]],
+    }
 }
 
 /// The simulation state and everything its step needs.
@@ -155,7 +164,9 @@ impl Simulation {
         let grid = Grid::new(g.origin, g.size, g.cells, periodic);
         let geo = Geometry::new(&grid, &scene.boundaries, &scene.solids);
         if geo.cell_open.iter().all(|&o| o == 0.0) {
-            return Err(SetupError("the solids fill the whole domain: no open cell is left".into()));
+            return Err(SetupError(
+                "the solids fill the whole domain: no open cell is left".into(),
+            ));
         }
         let mut ends = [[false; 2]; 3];
         for a in 0..3 {
@@ -163,14 +174,23 @@ impl Simulation {
                 ends[a][s] = matches!(scene.boundaries[a][s], Boundary::PressureOutlet { .. });
             }
         }
-        let fluid = scene.fluid.as_ref().map(|f| Fluid::new(&grid, f, scene.boundaries, scene.gravity));
+        let fluid = scene
+            .fluid
+            .as_ref()
+            .map(|f| Fluid::new(&grid, f, scene.boundaries, scene.gravity));
         let nsp = scene.species.len();
         let mut parcels = Parcels::default();
         let fills = init::fill_parcels(scene, &grid, &geo, &mut parcels);
         let rho_species: Vec<f64> = scene.species.iter().map(|s| s.density).collect();
         let mon = monitors::MonitorState::new(scene, fluid.is_some()).map_err(SetupError)?;
         let nc = grid.ncells();
-        let faces = |v: f64| [vec![v; grid.nfaces(0)], vec![v; grid.nfaces(1)], vec![v; grid.nfaces(2)]];
+        let faces = |v: f64| {
+            [
+                vec![v; grid.nfaces(0)],
+                vec![v; grid.nfaces(1)],
+                vec![v; grid.nfaces(2)],
+            ]
+        };
         let mut sim = Simulation {
             scene: scene.clone(),
             theta_p: vec![0.0; nc],
@@ -184,7 +204,11 @@ impl Simulation {
             exited: Vec::new(),
             old_pos: Vec::new(),
             cell_dep: Deposit::new(nc, 1 + nsp),
-            face_dep: [Deposit::new(grid.nfaces(0), 2), Deposit::new(grid.nfaces(1), 2), Deposit::new(grid.nfaces(2), 2)],
+            face_dep: [
+                Deposit::new(grid.nfaces(0), 2),
+                Deposit::new(grid.nfaces(1), 2),
+                Deposit::new(grid.nfaces(2), 2),
+            ],
             valid: FaceValidity { ends },
             grid,
             geo,
@@ -227,7 +251,9 @@ impl Simulation {
     /// Total solids mass of the parcels present [kg].
     pub fn solids_mass(&self) -> f64 {
         let p = &self.parcels;
-        (0..p.len()).map(|i| p.solids_volume(i) * self.rho_species[p.species[i] as usize]).sum()
+        (0..p.len())
+            .map(|i| p.solids_volume(i) * self.rho_species[p.species[i] as usize])
+            .sum()
     }
 
     /// Total parcel momentum [kg m/s].
@@ -275,7 +301,9 @@ impl Simulation {
         }
         let open = &self.geo.cell_open;
         let scale = |v: &mut Vec<f64>| {
-            v.par_iter_mut().zip(open.par_iter()).for_each(|(x, o)| *x = if *o > 0.0 { *x / (vol * o) } else { 0.0 });
+            v.par_iter_mut()
+                .zip(open.par_iter())
+                .for_each(|(x, o)| *x = if *o > 0.0 { *x / (vol * o) } else { 0.0 });
         };
         scale(&mut self.theta_p);
         for s in self.theta_p_species.iter_mut() {
@@ -299,12 +327,14 @@ impl Simulation {
             );
             self.face_dep[a] = dep;
             let fo = &self.geo.face_open[a];
-            self.theta_pf[a].par_iter_mut().zip(self.solids_vel[a].par_iter_mut()).zip(fo.par_iter()).for_each(
-                |((t, u), o)| {
+            self.theta_pf[a]
+                .par_iter_mut()
+                .zip(self.solids_vel[a].par_iter_mut())
+                .zip(fo.par_iter())
+                .for_each(|((t, u), o)| {
                     *u = if *t > 0.0 { *u / *t } else { 0.0 };
                     *t = if *o > 0.0 { *t / (vol * o) } else { 0.0 };
-                },
-            );
+                });
             if self.grid.periodic[a] {
                 sync_periodic_faces(&self.grid, a, &mut self.theta_pf[a]);
                 sync_periodic_faces(&self.grid, a, &mut self.solids_vel[a]);
@@ -313,7 +343,9 @@ impl Simulation {
         // Stress and its gradient.
         if let Some(st) = self.scene.stress {
             let (tau, tp) = (&mut self.tau, &self.theta_p);
-            tau.par_iter_mut().zip(tp.par_iter()).for_each(|(t, th)| *t = harris_crighton::stress(&st, *th));
+            tau.par_iter_mut()
+                .zip(tp.par_iter())
+                .for_each(|(t, th)| *t = harris_crighton::stress(&st, *th));
             for a in 0..3 {
                 let grid = &self.grid;
                 let tau = &self.tau;
@@ -321,35 +353,46 @@ impl Simulation {
                 let n = grid.n[a];
                 let h = grid.h[a];
                 let periodic = grid.periodic[a];
-                self.stress_grad[a].par_iter_mut().enumerate().for_each(|(f, sg)| {
-                    let ijk = grid.face_ijk(a, f);
-                    let i = ijk[a];
-                    let (lo, hi) = if i > 0 && i < n {
-                        let mut l = ijk;
-                        l[a] -= 1;
-                        (l, ijk)
-                    } else if periodic && i == 0 || periodic && i == n {
-                        let mut l = ijk;
-                        l[a] = n - 1;
-                        let mut hh = ijk;
-                        hh[a] = 0;
-                        (l, hh)
-                    } else {
-                        *sg = 0.0;
-                        return;
-                    };
-                    let g = (tau[grid.cell(hi[0], hi[1], hi[2])] - tau[grid.cell(lo[0], lo[1], lo[2])]) / h;
-                    *sg = g / tpf[f].max(THETA_P_MIN);
-                });
+                self.stress_grad[a]
+                    .par_iter_mut()
+                    .enumerate()
+                    .for_each(|(f, sg)| {
+                        let ijk = grid.face_ijk(a, f);
+                        let i = ijk[a];
+                        let (lo, hi) = if i > 0 && i < n {
+                            let mut l = ijk;
+                            l[a] -= 1;
+                            (l, ijk)
+                        } else if periodic && i == 0 || periodic && i == n {
+                            let mut l = ijk;
+                            l[a] = n - 1;
+                            let mut hh = ijk;
+                            hh[a] = 0;
+                            (l, hh)
+                        } else {
+                            *sg = 0.0;
+                            return;
+                        };
+                        let g = (tau[grid.cell(hi[0], hi[1], hi[2])]
+                            - tau[grid.cell(lo[0], lo[1], lo[2])])
+                            / h;
+                        *sg = g / tpf[f].max(THETA_P_MIN);
+                    });
             }
         }
         // Fluid fractions.
         if let Some(fl) = self.fluid.as_mut() {
             std::mem::swap(&mut fl.theta_f, &mut fl.theta_f_old);
-            fl.theta_f.par_iter_mut().zip(self.theta_p.par_iter()).for_each(|(f, p)| *f = 1.0 - p);
+            fl.theta_f
+                .par_iter_mut()
+                .zip(self.theta_p.par_iter())
+                .for_each(|(f, p)| *f = 1.0 - p);
             for a in 0..3 {
                 std::mem::swap(&mut fl.theta_ff[a], &mut fl.theta_ff_old[a]);
-                fl.theta_ff[a].par_iter_mut().zip(self.theta_pf[a].par_iter()).for_each(|(f, p)| *f = 1.0 - p);
+                fl.theta_ff[a]
+                    .par_iter_mut()
+                    .zip(self.theta_pf[a].par_iter())
+                    .for_each(|(f, p)| *f = 1.0 - p);
             }
         }
         self.timers.mapping += t0.elapsed().as_secs_f64();
@@ -384,7 +427,11 @@ impl Simulation {
             .parcels
             .vel
             .par_iter()
-            .map(|v| (v[0].abs() / h[0]).max(v[1].abs() / h[1]).max(v[2].abs() / h[2]))
+            .map(|v| {
+                (v[0].abs() / h[0])
+                    .max(v[1].abs() / h[1])
+                    .max(v[2].abs() / h[2])
+            })
             .reduce(|| 0.0, f64::max);
         if rate > 0.0 {
             take(t.cfl_parcel / rate, DtLimit::ParcelCfl);
@@ -408,11 +455,22 @@ impl Simulation {
                     let c = (dtau / rho_p).sqrt();
                     let omega = 2.0 * c / grid.min_spacing();
                     let damping = match &self.fluid {
-                        Some(f) => drag::drag_per_mass(self.scene.drag.hindrance, f.rho, f.mu, rho_p, 0.5 * d_max, 0.0, 1.0 - th),
+                        Some(f) => drag::drag_per_mass(
+                            self.scene.drag.hindrance,
+                            f.rho,
+                            f.mu,
+                            rho_p,
+                            0.5 * d_max,
+                            0.0,
+                            1.0 - th,
+                        ),
                         None => 0.0,
                     };
                     if omega > 0.0 {
-                        worst = worst.min((damping + (damping * damping + 4.0 * omega * omega).sqrt()) / (omega * omega));
+                        worst = worst.min(
+                            (damping + (damping * damping + 4.0 * omega * omega).sqrt())
+                                / (omega * omega),
+                        );
                     }
                 }
                 take(t.cfl_packing * worst, DtLimit::Packing);
@@ -444,60 +502,66 @@ impl Simulation {
             let rho_sp = &self.rho_species;
             let sg = &self.stress_grad;
             let usv = &self.solids_vel;
-            self.dprime.par_iter_mut().zip(self.accel.par_iter_mut()).enumerate().for_each(|(i, (dpr, acc))| {
-                let x = p.pos[i];
-                let rho_p = rho_sp[p.species[i] as usize];
-                let r = 0.5 * p.diameter[i];
-                let mut uf = [0.0; 3];
-                let mut gp = [0.0; 3];
-                let mut dp = 0.0;
-                if let Some(f) = fl {
-                    let mut slip2 = 0.0;
-                    for a in 0..3 {
-                        let st = m.stencil(Lattice::Face(a), x);
-                        let (mut u, mut gpa) = (0.0, 0.0);
-                        for q in 0..8 {
-                            u += st.w[q] * f.u[a][st.idx[q]];
-                            gpa += st.w[q] * f.grad_p[a][st.idx[q]];
+            self.dprime
+                .par_iter_mut()
+                .zip(self.accel.par_iter_mut())
+                .enumerate()
+                .for_each(|(i, (dpr, acc))| {
+                    let x = p.pos[i];
+                    let rho_p = rho_sp[p.species[i] as usize];
+                    let r = 0.5 * p.diameter[i];
+                    let mut uf = [0.0; 3];
+                    let mut gp = [0.0; 3];
+                    let mut dp = 0.0;
+                    if let Some(f) = fl {
+                        let mut slip2 = 0.0;
+                        for a in 0..3 {
+                            let st = m.stencil(Lattice::Face(a), x);
+                            let (mut u, mut gpa) = (0.0, 0.0);
+                            for q in 0..8 {
+                                u += st.w[q] * f.u[a][st.idx[q]];
+                                gpa += st.w[q] * f.grad_p[a][st.idx[q]];
+                            }
+                            uf[a] = u;
+                            gp[a] = gpa;
+                            slip2 += (u - p.vel[i][a]).powi(2);
                         }
-                        uf[a] = u;
-                        gp[a] = gpa;
-                        slip2 += (u - p.vel[i][a]).powi(2);
+                        let tf = m.interpolate(Lattice::Cell, &f.theta_f, x);
+                        dp = drag::drag_per_mass(hind, f.rho, f.mu, rho_p, r, slip2.sqrt(), tf);
                     }
-                    let tf = m.interpolate(Lattice::Cell, &f.theta_f, x);
-                    dp = drag::drag_per_mass(hind, f.rho, f.mu, rho_p, r, slip2.sqrt(), tf);
-                }
-                let dpr_v = dp / (1.0 + dt * dp);
-                let mut a_ns = [0.0; 3];
-                for a in 0..3 {
-                    a_ns[a] = g[a] - gp[a] / rho_p;
-                }
-                let mut s = [0.0; 3];
-                if let Some(st) = stress {
+                    let dpr_v = dp / (1.0 + dt * dp);
+                    let mut a_ns = [0.0; 3];
                     for a in 0..3 {
-                        let stn = m.stencil(Lattice::Face(a), x);
-                        let (mut sga, mut usa) = (0.0, 0.0);
-                        for q in 0..8 {
-                            sga += stn.w[q] * sg[a][stn.idx[q]];
-                            usa += stn.w[q] * usv[a][stn.idx[q]];
-                        }
-                        // Velocity the parcel would reach without the stress.
-                        let u_pred = (p.vel[i][a] + dt * (dp * uf[a] + a_ns[a])) / (1.0 + dt * dp);
-                        let u_rel = u_pred - usa;
-                        let du_raw = -dt * sga / rho_p / (1.0 + dt * dp);
-                        // Correction limiter: the stress may only oppose the parcel's motion
-                        // relative to the mean solids velocity, by at most (1 + e) of it.
-                        let du = if du_raw * u_rel < 0.0 {
-                            du_raw.signum() * du_raw.abs().min((1.0 + st.restitution) * u_rel.abs())
-                        } else {
-                            0.0
-                        };
-                        s[a] = du * (1.0 + dt * dp) / dt;
+                        a_ns[a] = g[a] - gp[a] / rho_p;
                     }
-                }
-                *dpr = dpr_v;
-                *acc = [a_ns[0] + s[0], a_ns[1] + s[1], a_ns[2] + s[2]];
-            });
+                    let mut s = [0.0; 3];
+                    if let Some(st) = stress {
+                        for a in 0..3 {
+                            let stn = m.stencil(Lattice::Face(a), x);
+                            let (mut sga, mut usa) = (0.0, 0.0);
+                            for q in 0..8 {
+                                sga += stn.w[q] * sg[a][stn.idx[q]];
+                                usa += stn.w[q] * usv[a][stn.idx[q]];
+                            }
+                            // Velocity the parcel would reach without the stress.
+                            let u_pred =
+                                (p.vel[i][a] + dt * (dp * uf[a] + a_ns[a])) / (1.0 + dt * dp);
+                            let u_rel = u_pred - usa;
+                            let du_raw = -dt * sga / rho_p / (1.0 + dt * dp);
+                            // Correction limiter: the stress may only oppose the parcel's motion
+                            // relative to the mean solids velocity, by at most (1 + e) of it.
+                            let du = if du_raw * u_rel < 0.0 {
+                                du_raw.signum()
+                                    * du_raw.abs().min((1.0 + st.restitution) * u_rel.abs())
+                            } else {
+                                0.0
+                            };
+                            s[a] = du * (1.0 + dt * dp) / dt;
+                        }
+                    }
+                    *dpr = dpr_v;
+                    *acc = [a_ns[0] + s[0], a_ns[1] + s[1], a_ns[2] + s[2]];
+                });
         }
         if self.fluid.is_some() {
             let vol = self.grid.cell_volume();
@@ -555,8 +619,11 @@ impl Simulation {
             let pos = &mut p.pos;
             let vel = &mut p.vel;
             let exited = &mut self.exited;
-            pos.par_iter_mut().zip(vel.par_iter_mut()).zip(exited.par_iter_mut()).enumerate().for_each(
-                |(i, ((x, v), ex))| {
+            pos.par_iter_mut()
+                .zip(vel.par_iter_mut())
+                .zip(exited.par_iter_mut())
+                .enumerate()
+                .for_each(|(i, ((x, v), ex))| {
                     let mut uf = [0.0; 3];
                     if let Some(f) = fl {
                         for a in 0..3 {
@@ -567,10 +634,14 @@ impl Simulation {
                         let xa = v[a] + dt * acc[i][a];
                         v[a] += dt * (dpr[i] * (uf[a] - xa) + acc[i][a]);
                     }
-                    *ex = geo.move_parcel(x, v, dt, walls.normal_restitution, walls.tangential_restitution)
-                        == WallOutcome::Exited;
-                },
-            );
+                    *ex = geo.move_parcel(
+                        x,
+                        v,
+                        dt,
+                        walls.normal_restitution,
+                        walls.tangential_restitution,
+                    ) == WallOutcome::Exited;
+                });
         }
         self.timers.push += t0.elapsed().as_secs_f64();
     }
@@ -580,7 +651,10 @@ impl Simulation {
         let mut i = 0;
         while i < self.parcels.len() {
             let p = &self.parcels;
-            let finite = p.pos[i].iter().chain(p.vel[i].iter()).all(|v| v.is_finite());
+            let finite = p.pos[i]
+                .iter()
+                .chain(p.vel[i].iter())
+                .all(|v| v.is_finite());
             if self.exited[i] || !finite {
                 let mass = p.solids_volume(i) * self.rho_species[p.species[i] as usize];
                 if finite {
@@ -607,7 +681,10 @@ impl Simulation {
         self.parcel_forces();
         if self.fluid.is_some() {
             let t0 = Instant::now();
-            let (tol, maxit) = (self.scene.time.pressure_tolerance, self.scene.time.pressure_max_iterations);
+            let (tol, maxit) = (
+                self.scene.time.pressure_tolerance,
+                self.scene.time.pressure_max_iterations,
+            );
             let grid = &self.grid;
             let geo = &self.geo;
             let g = self.scene.gravity;
@@ -617,7 +694,9 @@ impl Simulation {
             self.timers.fluid += t0.elapsed().as_secs_f64() - fl.pressure_seconds_last;
             if let Err(e) = res {
                 return Err(self.error(match e {
-                    FluidError::PressureNotConverged { .. } | FluidError::NonFinite { .. } => e.to_string(),
+                    FluidError::PressureNotConverged { .. } | FluidError::NonFinite { .. } => {
+                        e.to_string()
+                    }
                 }));
             }
         }
@@ -629,7 +708,12 @@ impl Simulation {
         self.push();
         if crossings {
             let t0 = Instant::now();
-            self.monitors.record_crossings(&self.old_pos, &self.parcels, &self.rho_species, &self.exited);
+            self.monitors.record_crossings(
+                &self.old_pos,
+                &self.parcels,
+                &self.rho_species,
+                &self.exited,
+            );
             self.timers.monitors += t0.elapsed().as_secs_f64();
         }
         self.remove_exited();
@@ -641,13 +725,20 @@ impl Simulation {
         }
         self.choose_dt();
         if let Some(i) = self.theta_p.iter().position(|v| !v.is_finite()) {
-            return Err(self.error(format!("non-finite solids fraction in cell {:?}", self.grid.cell_ijk(i))));
+            return Err(self.error(format!(
+                "non-finite solids fraction in cell {:?}",
+                self.grid.cell_ijk(i)
+            )));
         }
         Ok(())
     }
 
     fn error(&self, message: String) -> SolverError {
-        SolverError { step: self.steps, time: self.time, message }
+        SolverError {
+            step: self.steps,
+            time: self.time,
+            message,
+        }
     }
 
     /// Has the run reached its end time?
@@ -675,7 +766,15 @@ impl Simulation {
     /// Bytes per parcel (store plus per-step scratch) and per cell (all
     /// cell and face arrays, deposition buffers included).
     pub fn memory_bytes(&self) -> Memory {
-        let per_parcel = Parcels::BYTES_PER_PARCEL + 8 + 24 + 1 + if self.monitors.needs_old_positions() { 24 } else { 0 };
+        let per_parcel = Parcels::BYTES_PER_PARCEL
+            + 8
+            + 24
+            + 1
+            + if self.monitors.needs_old_positions() {
+                24
+            } else {
+                0
+            };
         let nsp = self.rho_species.len();
         // Cell arrays: θp, τ, per species θp; three face arrays per axis (θp, ū_s, ∇τ).
         let mut per_cell = 8 * (2 + nsp) + 3 * 3 * 8;
@@ -685,6 +784,11 @@ impl Simulation {
             // Cells: p, θf, θf°, rhs, p', r, z, q, s, diag; faces: u, θf, θf°, β, src, ∇p, û, d, K.
             per_cell += 8 * 10 + 3 * 9 * 8;
         }
-        Memory { parcels: self.parcels.len(), cells: self.grid.ncells(), per_parcel, per_cell }
+        Memory {
+            parcels: self.parcels.len(),
+            cells: self.grid.ncells(),
+            per_parcel,
+            per_cell,
+        }
     }
 }

@@ -20,12 +20,19 @@ impl MonitorState {
     pub fn new(scene: &Scene, has_fluid: bool) -> Result<Self, String> {
         for m in &scene.monitors {
             if matches!(m.kind, MonitorKind::Pressure { .. }) && !has_fluid {
-                return Err(format!("monitor `{}`: a pressure monitor needs a [fluid] section", m.name));
+                return Err(format!(
+                    "monitor `{}`: a pressure monitor needs a [fluid] section",
+                    m.name
+                ));
             }
         }
         let n = scene.monitors.len();
         Ok(MonitorState {
-            specs: scene.monitors.iter().map(|m| (m.name.clone(), m.kind.clone())).collect(),
+            specs: scene
+                .monitors
+                .iter()
+                .map(|m| (m.name.clone(), m.kind.clone()))
+                .collect(),
             cumulative: vec![0.0; n],
             last_cumulative: vec![0.0; n],
             last_time: 0.0,
@@ -54,7 +61,9 @@ impl MonitorState {
     }
 
     pub fn needs_old_positions(&self) -> bool {
-        self.specs.iter().any(|(_, k)| matches!(k, MonitorKind::SolidsFlux { .. }))
+        self.specs
+            .iter()
+            .any(|(_, k)| matches!(k, MonitorKind::SolidsFlux { .. }))
     }
 
     /// Adds the mass of parcels that crossed each flux plane during the move
@@ -62,7 +71,12 @@ impl MonitorState {
     /// at the position they reached).
     pub fn record_crossings(&mut self, old: &[Vec3], p: &Parcels, rho: &[f64], _exited: &[bool]) {
         for (m, (_, kind)) in self.specs.iter().enumerate() {
-            if let MonitorKind::SolidsFlux { axis, position, species } = kind {
+            if let MonitorKind::SolidsFlux {
+                axis,
+                position,
+                species,
+            } = kind
+            {
                 let mut acc = 0.0;
                 for i in 0..p.len() {
                     if let Some(s) = species {
@@ -108,7 +122,11 @@ impl super::Simulation {
                 MonitorKind::SolidsFlux { .. } => {
                     let c = self.monitors.cumulative[m];
                     out.push(c);
-                    let rate = if dt_sample > 0.0 { (c - self.monitors.last_cumulative[m]) / dt_sample } else { 0.0 };
+                    let rate = if dt_sample > 0.0 {
+                        (c - self.monitors.last_cumulative[m]) / dt_sample
+                    } else {
+                        0.0
+                    };
                     out.push(rate);
                 }
                 MonitorKind::Pressure { point } => {
@@ -116,21 +134,32 @@ impl super::Simulation {
                     let mp = self.mapper();
                     out.push(mp.interpolate(Lattice::Cell, &f.p, *point));
                 }
-                MonitorKind::VolumeFractionLine { start, end, points, species } => {
+                MonitorKind::VolumeFractionLine {
+                    start,
+                    end,
+                    points,
+                    species,
+                } => {
                     let field = match species {
                         Some(s) => &self.theta_p_species[*s],
                         None => &self.theta_p,
                     };
                     let mp = self.mapper();
                     for i in 0..*points {
-                        let t = if *points > 1 { i as f64 / (*points - 1) as f64 } else { 0.5 };
+                        let t = if *points > 1 {
+                            i as f64 / (*points - 1) as f64
+                        } else {
+                            0.5
+                        };
                         let x = [0, 1, 2].map(|a| start[a] + t * (end[a] - start[a]));
                         out.push(mp.interpolate(Lattice::Cell, field, x));
                     }
                 }
             }
         }
-        self.monitors.last_cumulative.copy_from_slice(&self.monitors.cumulative);
+        self.monitors
+            .last_cumulative
+            .copy_from_slice(&self.monitors.cumulative);
         self.monitors.last_time = self.time;
     }
 }

@@ -11,15 +11,24 @@ pub const G: f64 = 9.81;
 pub fn base_scene(size: Vec3, cells: [usize; 3], fluid: Option<FluidSpec>) -> Scene {
     Scene {
         name: "test".into(),
-        grid: GridSpec { origin: [0.0; 3], size, cells },
+        grid: GridSpec {
+            origin: [0.0; 3],
+            size,
+            cells,
+        },
         boundaries: [[Boundary::Wall; 2]; 3],
         gravity: [0.0, 0.0, -G],
         fluid,
         species: vec![],
         fills: vec![],
-        drag: DragSpec { hindrance: Hindrance::GidaspowEttehadieh },
+        drag: DragSpec {
+            hindrance: Hindrance::GidaspowEttehadieh,
+        },
         stress: None,
-        walls: WallSpec { normal_restitution: 0.5, tangential_restitution: 1.0 },
+        walls: WallSpec {
+            normal_restitution: 0.5,
+            tangential_restitution: 1.0,
+        },
         solids: vec![],
         time: TimeSpec {
             end: 1.0,
@@ -30,18 +39,32 @@ pub fn base_scene(size: Vec3, cells: [usize; 3], fluid: Option<FluidSpec>) -> Sc
             pressure_tolerance: 1e-10,
             pressure_max_iterations: 5000,
         },
-        output: OutputSpec { interval: None, monitor_interval: None, vtu: false, hdf5: false },
+        output: OutputSpec {
+            interval: None,
+            monitor_interval: None,
+            vtu: false,
+            hdf5: false,
+        },
         monitors: vec![],
         seed: 7,
     }
 }
 
 pub fn liquid(density: f64, viscosity: f64) -> FluidSpec {
-    FluidSpec { density, viscosity, initial_velocity: [0.0; 3], wall_slip: WallSlip::NoSlip }
+    FluidSpec {
+        density,
+        viscosity,
+        initial_velocity: [0.0; 3],
+        wall_slip: WallSlip::NoSlip,
+    }
 }
 
 pub fn species(name: &str, density: f64, diameter: f64) -> Species {
-    Species { name: name.into(), density, size: SizeDistribution::Fixed { diameter } }
+    Species {
+        name: name.into(),
+        density,
+        size: SizeDistribution::Fixed { diameter },
+    }
 }
 
 /// Runs until `t_end`, calling `each` after every step.
@@ -58,11 +81,22 @@ pub fn run_until(sim: &mut Simulation, t_end: f64, mut each: impl FnMut(&Simulat
 pub fn assert_mass_balance(sim: &Simulation) {
     let b = sim.balance;
     assert_eq!(b.parcels_lost, 0, "parcels lost");
-    assert_eq!(b.parcels_injected, sim.parcels.len() as u64 + b.parcels_exited);
+    assert_eq!(
+        b.parcels_injected,
+        sim.parcels.len() as u64 + b.parcels_exited
+    );
     let present = sim.solids_mass();
     let err = (b.mass_injected - present - b.mass_exited).abs();
-    assert!(err <= 1e-12 * b.mass_injected.max(1e-300), "mass balance off by {err:e} kg");
+    assert!(
+        err <= 1e-12 * b.mass_injected.max(1e-300),
+        "mass balance off by {err:e} kg"
+    );
     for i in 0..sim.parcels.len() {
-        assert!(sim.geo.is_open(sim.parcels.pos[i]), "parcel {} in a wall at {:?}", sim.parcels.id[i], sim.parcels.pos[i]);
+        assert!(
+            sim.geo.is_open(sim.parcels.pos[i]),
+            "parcel {} in a wall at {:?}",
+            sim.parcels.id[i],
+            sim.parcels.pos[i]
+        );
     }
 }

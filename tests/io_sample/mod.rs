@@ -128,7 +128,10 @@ pub fn write_folder(dir: &Path, samples: &[Sample]) -> cpfd::io::Result<()> {
         write_parcels_vtu(&dir.join(&parcels), &frame)?;
         series.add_frame(frame.time, &grid, &parcels)?;
         h5.write_frame(&frame)?;
-        mon.append_row(frame.time, &[s.density.iter().fold(0.0, |a, d| a + d), s.p[0]])?;
+        mon.append_row(
+            frame.time,
+            &[s.density.iter().fold(0.0, |a, d| a + d), s.p[0]],
+        )?;
     }
     h5.finish()?;
     mon.finish()?;
