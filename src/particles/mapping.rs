@@ -150,7 +150,7 @@ impl<'a> Mapper<'a> {
 pub const CHUNKS: usize = 4;
 
 /// Private per-chunk buffers for `nq` quantities on a lattice of `len` nodes.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct Deposit {
     pub len: usize,
     pub nq: usize,

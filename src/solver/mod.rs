@@ -275,7 +275,7 @@ impl Simulation {
         let nsp = self.rho_species.len();
         let vol = self.grid.cell_volume();
         {
-            let mut cell_dep = std::mem::replace(&mut self.cell_dep, Deposit::new(0, 1));
+            let mut cell_dep = std::mem::take(&mut self.cell_dep);
             let m = mapper(&self.grid, &self.geo, self.valid);
             let p = &self.parcels;
             let mut outs: Vec<&mut [f64]> = Vec::with_capacity(1 + nsp);
@@ -310,7 +310,7 @@ impl Simulation {
             scale(s);
         }
         for a in 0..3 {
-            let mut dep = std::mem::replace(&mut self.face_dep[a], Deposit::new(0, 1));
+            let mut dep = std::mem::take(&mut self.face_dep[a]);
             let m = mapper(&self.grid, &self.geo, self.valid);
             let p = &self.parcels;
             let (tpf, usv) = (&mut self.theta_pf[a], &mut self.solids_vel[a]);
@@ -566,7 +566,7 @@ impl Simulation {
         if self.fluid.is_some() {
             let vol = self.grid.cell_volume();
             for a in 0..3 {
-                let mut dep = std::mem::replace(&mut self.face_dep[a], Deposit::new(0, 1));
+                let mut dep = std::mem::take(&mut self.face_dep[a]);
                 let m = mapper(&self.grid, &self.geo, self.valid);
                 let p = &self.parcels;
                 let (dpr, acc) = (&self.dprime, &self.accel);
