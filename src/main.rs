@@ -214,8 +214,8 @@ fn check(case: PathBuf) -> ExitCode {
     }
     match &scene.stress {
         Some(s) => println!(
-            "  particle stress: Harris–Crighton Ps {} Pa, β {}, θcp {}, ε {:e}; limiter restitution {}",
-            s.ps, s.beta, s.theta_cp, s.epsilon, s.restitution
+            "  particle stress: Harris–Crighton Ps {} Pa, β {}, θcp {}, ε {:e}, implicit",
+            s.ps, s.beta, s.theta_cp, s.epsilon
         ),
         None => println!("  particle stress: off"),
     }

@@ -198,8 +198,8 @@ pub struct DragSpec {
     pub hindrance: Hindrance,
 }
 
-/// Interparticle normal stress, Harris & Crighton form (method.md E12), and
-/// the limiter of the stress velocity correction.
+/// Interparticle normal stress, Harris & Crighton form (method.md E12),
+/// treated implicitly by the solver (no limiter, no Δt limit of its own).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StressSpec {
     /// Pressure constant Ps [Pa].
@@ -210,10 +210,6 @@ pub struct StressSpec {
     pub theta_cp: f64,
     /// Small constant ε of the denominator floor [-].
     pub epsilon: f64,
-    /// Restitution-like factor e of the correction limiter: the stress may at
-    /// most reverse a parcel's velocity relative to the local mean solids
-    /// velocity by (1 + e).
-    pub restitution: f64,
 }
 
 /// Parcel–wall interaction.
@@ -242,9 +238,6 @@ pub struct TimeSpec {
     pub cfl_fluid: f64,
     /// Parcel Courant number limit (|up| Δt / Δx).
     pub cfl_parcel: f64,
-    /// Limit on Δt relative to the close-pack stiffness time Δx / c,
-    /// c = sqrt(dτ/dθ / ρp).
-    pub cfl_packing: f64,
     /// Pressure solver relative tolerance.
     pub pressure_tolerance: f64,
     /// Pressure solver iteration cap.

@@ -50,7 +50,6 @@ fn top_interface_falls_at_hindered_stokes_velocity() {
         beta: 3.0,
         theta_cp: 0.6,
         epsilon: 1e-7,
-        restitution: 0.5,
     });
     s.fills = vec![Fill {
         species: 0,

@@ -209,7 +209,6 @@ pub struct RawStress {
     pub beta: f64,
     pub theta_cp: f64,
     pub epsilon: f64,
-    pub restitution: f64,
 }
 
 #[derive(Debug, Deserialize)]
@@ -226,7 +225,6 @@ pub struct RawTime {
     pub max_dt: Quantity,
     pub cfl_fluid: Option<f64>,
     pub cfl_parcel: Option<f64>,
-    pub cfl_packing: Option<f64>,
     pub pressure_tolerance: Option<f64>,
     pub pressure_max_iterations: Option<i64>,
 }

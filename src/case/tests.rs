@@ -87,7 +87,6 @@ fn minimal_case_and_defaults() {
             max_dt: 1e-3,
             cfl_fluid: 0.5,
             cfl_parcel: 0.3,
-            cfl_packing: 0.3,
             pressure_tolerance: 1e-10,
             pressure_max_iterations: 2000
         }
@@ -458,8 +457,7 @@ fn drag_section() {
 
 #[test]
 fn stress_section() {
-    let full =
-        "[stress]\nps = \"10 Pa\"\nbeta = 3\ntheta_cp = 0.6\nepsilon = 1e-7\nrestitution = 0.5\n";
+    let full = "[stress]\nps = \"10 Pa\"\nbeta = 3\ntheta_cp = 0.6\nepsilon = 1e-7\n";
     let s = ok(&with(full)).stress.unwrap();
     assert_eq!(
         s,
@@ -467,11 +465,10 @@ fn stress_section() {
             ps: 10.0,
             beta: 3.0,
             theta_cp: 0.6,
-            epsilon: 1e-7,
-            restitution: 0.5
+            epsilon: 1e-7
         }
     );
-    for key in ["ps", "beta", "theta_cp", "epsilon", "restitution"] {
+    for key in ["ps", "beta", "theta_cp", "epsilon"] {
         let text: String = full
             .lines()
             .filter(|l| !l.starts_with(&format!("{key} =")))
@@ -486,8 +483,12 @@ fn stress_section() {
         );
     }
     assert_err(
-        &with(&full.replace("0.5", "1.5")),
-        &["`stress.restitution` = 1.5"],
+        &with(&full.replace("0.6", "1.5")),
+        &["`stress.theta_cp` = 1.5"],
+    );
+    assert_err(
+        &with(&format!("{full}restitution = 0.5\n")),
+        &["`stress.restitution`", "unknown"],
     );
     assert_err(
         &with(&full.replace("\"10 Pa\"", "\"10 s\"")),
@@ -535,7 +536,7 @@ fn walls_and_solids_sections() {
 fn time_section() {
     let t = ok(&BASE.replace(
         "end = 20\nmax_dt = 1e-3",
-        "end = \"2 min\"\nmax_dt = \"5 ms\"\ncfl_fluid = 0.4\ncfl_parcel = 0.2\ncfl_packing = 0.1\npressure_tolerance = 1e-8\npressure_max_iterations = 500",
+        "end = \"2 min\"\nmax_dt = \"5 ms\"\ncfl_fluid = 0.4\ncfl_parcel = 0.2\npressure_tolerance = 1e-8\npressure_max_iterations = 500",
     ))
     .time;
     assert_eq!(
@@ -545,7 +546,6 @@ fn time_section() {
             max_dt: 5e-3,
             cfl_fluid: 0.4,
             cfl_parcel: 0.2,
-            cfl_packing: 0.1,
             pressure_tolerance: 1e-8,
             pressure_max_iterations: 500
         }

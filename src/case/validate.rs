@@ -391,7 +391,6 @@ pub fn build_scene(src: &Source, raw: RawCase) -> R<Scene> {
                 beta: c.pos_f(&sp.k("beta"), s.beta)?,
                 theta_cp: c.in_open(&sp.k("theta_cp"), s.theta_cp, 0.0, 1.0, "")?,
                 epsilon: c.in_open(&sp.k("epsilon"), s.epsilon, 0.0, 1.0, "")?,
-                restitution: c.in_closed(&sp.k("restitution"), s.restitution, 0.0, 1.0)?,
             })
         }
     };
@@ -451,13 +450,6 @@ pub fn build_scene(src: &Source, raw: RawCase) -> R<Scene> {
         cfl_parcel: c.in_open(
             &tp.k("cfl_parcel"),
             t.cfl_parcel.unwrap_or(0.3),
-            0.0,
-            1.0,
-            "",
-        )?,
-        cfl_packing: c.in_open(
-            &tp.k("cfl_packing"),
-            t.cfl_packing.unwrap_or(0.3),
             0.0,
             1.0,
             "",

@@ -26,10 +26,37 @@ pub fn stress_derivative(s: &StressSpec, theta_p: f64) -> f64 {
     }
 }
 
-/// Fraction of θcp above which the packing stiffness is no longer used for
-/// the time-step limit (the correction limiter takes over there); as MFIX-PIC
-/// caps its packing estimate near 0.98 θcp.
-pub const STIFFNESS_CAP: f64 = 0.98;
+/// The solids fraction at which the stress is `tau` [Pa] (the inverse of
+/// [`stress`], which is continuous and strictly increasing on [0, 1)):
+/// safeguarded Newton from `guess`, bisection when a step leaves the bracket.
+pub fn inverse(s: &StressSpec, tau: f64, guess: f64) -> f64 {
+    if tau <= 0.0 {
+        return 0.0;
+    }
+    let (mut lo, mut hi) = (0.0f64, 1.0 - 1e-12);
+    let mut x = guess.clamp(1e-12, hi);
+    for _ in 0..100 {
+        let f = stress(s, x) - tau;
+        if f == 0.0 {
+            return x;
+        }
+        if f > 0.0 {
+            hi = x;
+        } else {
+            lo = x;
+        }
+        let d = stress_derivative(s, x);
+        let mut xn = x - f / d;
+        if !(xn > lo && xn < hi) {
+            xn = 0.5 * (lo + hi);
+        }
+        if (xn - x).abs() <= 1e-15 * x.max(1e-3) || hi - lo <= 1e-15 {
+            return xn;
+        }
+        x = xn;
+    }
+    x
+}
 
 #[cfg(test)]
 mod tests {
@@ -41,7 +68,6 @@ mod tests {
             beta: 3.0,
             theta_cp: 0.6,
             epsilon: 1e-7,
-            restitution: 0.5,
         }
     }
 
@@ -69,6 +95,19 @@ mod tests {
             let fd = (stress(&s, tp + h) - stress(&s, tp - h)) / (2.0 * h);
             approx::assert_relative_eq!(stress_derivative(&s, tp), fd, max_relative = 1e-5);
         }
+    }
+
+    #[test]
+    fn inverse_recovers_the_fraction_on_both_branches() {
+        let s = spec();
+        for tp in [1e-4, 0.05, 0.3, 0.55, 0.599, 0.59999, 0.6, 0.65, 0.9] {
+            let tau = stress(&s, tp);
+            for guess in [0.0, 0.3, tp, 0.62, 0.99] {
+                let back = inverse(&s, tau, guess);
+                approx::assert_relative_eq!(stress(&s, back), tau, max_relative = 1e-9);
+            }
+        }
+        assert_eq!(inverse(&s, 0.0, 0.4), 0.0);
     }
 
     #[test]

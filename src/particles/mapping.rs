@@ -169,17 +169,22 @@ impl Deposit {
 
     /// Deposits parcels `0..n`: `f(p, &mut [f64; NQ])` gives each quantity's
     /// value for parcel `p` (or `None` to skip), spread with `stencil(p)`.
-    /// Results go to `out[q]` (each of length `len`), overwritten.
+    /// Results go to `out[q]` (each of length `len`), overwritten; the number
+    /// of quantities is `out.len()`, at most the `nq` the buffers were made for.
     pub fn run<S, F>(&mut self, n: usize, stencil: S, values: F, out: &mut [&mut [f64]])
     where
         S: Fn(usize) -> Stencil + Sync,
         F: Fn(usize, &mut [f64]) -> bool + Sync,
     {
-        let nq = self.nq;
+        assert!(
+            out.len() <= self.nq && self.nq <= 16,
+            "deposit has too few buffers"
+        );
+        let nq = out.len();
         let len = self.len;
         let chunk = n.div_ceil(CHUNKS).max(1);
         self.bufs.par_iter_mut().enumerate().for_each(|(c, buf)| {
-            buf.iter_mut().for_each(|v| *v = 0.0);
+            buf[..nq * len].iter_mut().for_each(|v| *v = 0.0);
             let start = (c * chunk).min(n);
             let end = ((c + 1) * chunk).min(n);
             let mut vals = [0.0f64; 16];

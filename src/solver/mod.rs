@@ -11,6 +11,7 @@
 
 pub mod init;
 pub mod monitors;
+pub mod packing;
 
 use crate::fluid::{sync_periodic_faces, Fluid, FluidError};
 use crate::geometry::{Geometry, WallOutcome};
@@ -36,7 +37,6 @@ pub enum DtLimit {
     FluidCfl,
     ParcelCfl,
     Viscous,
-    Packing,
     EndTime,
 }
 
@@ -47,7 +47,6 @@ impl std::fmt::Display for DtLimit {
             DtLimit::FluidCfl => "fluid CFL (time.cfl_fluid)",
             DtLimit::ParcelCfl => "parcel CFL (time.cfl_parcel)",
             DtLimit::Viscous => "explicit viscous stability",
-            DtLimit::Packing => "close-pack stiffness (time.cfl_packing)",
             DtLimit::EndTime => "end time",
         };
         f.write_str(s)
@@ -78,6 +77,8 @@ impl std::error::Error for SolverError {}
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
 pub struct Timers {
     pub mapping: f64,
+    /// The implicit particle-stress solve.
+    pub packing: f64,
     pub forces: f64,
     pub fluid: f64,
     pub pressure: f64,
@@ -121,13 +122,19 @@ pub struct Simulation {
     /// Cell solids fraction, total and per species.
     pub theta_p: Vec<f64>,
     pub theta_p_species: Vec<Vec<f64>>,
-    /// Cell particle normal stress [Pa].
+    /// Cell particle normal stress [Pa]: the implicit τ(θ̂) that acted during the last step.
     pub tau: Vec<f64>,
     /// Face solids fraction and mean solids velocity per axis.
     pub theta_pf: [Vec<f64>; 3],
     pub solids_vel: [Vec<f64>; 3],
     /// ∂τ/∂x_a / θp at faces [Pa/m].
     pub stress_grad: [Vec<f64>; 3],
+    /// The implicit stress solve (when the scene has a particle stress).
+    pub packing: Option<packing::Packing>,
+    /// Cell mobility 1/(ρp (1 + Δt Dp)) of the parcels [m³/kg] for that solve.
+    mobility: Vec<f64>,
+    /// Diameter giving each species' mean Stokes drag per mass, (Σv/Σ(v/d²))^½ [m].
+    drag_diameter: Vec<f64>,
     /// Per-parcel implicit drag coefficient D' [1/s] and non-drag acceleration [m/s²] of this step.
     dprime: Vec<f64>,
     accel: Vec<Vec3>,
@@ -142,8 +149,6 @@ pub struct Simulation {
     pub monitors: monitors::MonitorState,
     /// Density of each species [kg/m³].
     rho_species: Vec<f64>,
-    /// Largest particle diameter of each species present at the start [m].
-    max_diameter: Vec<f64>,
 }
 
 /// A problem with the scene found when building the simulation.
@@ -199,6 +204,9 @@ impl Simulation {
             theta_pf: faces(0.0),
             solids_vel: faces(0.0),
             stress_grad: faces(0.0),
+            packing: None,
+            mobility: vec![0.0; nc],
+            drag_diameter: vec![0.0; nsp],
             dprime: Vec::new(),
             accel: Vec::new(),
             exited: Vec::new(),
@@ -222,16 +230,35 @@ impl Simulation {
             balance: Balance::default(),
             fills,
             monitors: mon,
-            max_diameter: vec![0.0; nsp],
             rho_species,
         };
+        let mut sums = vec![(0.0f64, 0.0f64); nsp];
         for (i, &s) in sim.parcels.species.iter().enumerate() {
-            let d = &mut sim.max_diameter[s as usize];
-            *d = d.max(sim.parcels.diameter[i]);
+            let di = sim.parcels.diameter[i];
+            let v = sim.parcels.solids_volume(i);
+            sums[s as usize].0 += v;
+            sums[s as usize].1 += v / (di * di);
+        }
+        for (s, (v, vd)) in sums.iter().enumerate() {
+            sim.drag_diameter[s] = if *vd > 0.0 { (v / vd).sqrt() } else { 0.0 };
+        }
+        if scene.stress.is_some() {
+            sim.packing = Some(packing::Packing::new(
+                &sim.grid,
+                &sim.geo.cell_open,
+                &sim.geo.face_open,
+            ));
         }
         sim.balance.parcels_injected = sim.parcels.len() as u64;
         sim.balance.mass_injected = sim.solids_mass();
         sim.map_to_grid();
+        // The stress of the initial state, until the first step's implicit
+        // solve replaces it by the stress that acts during that step.
+        if let Some(st) = scene.stress {
+            for (t, th) in sim.tau.iter_mut().zip(&sim.theta_p) {
+                *t = harris_crighton::stress(&st, *th);
+            }
+        }
         // No spurious ∂θf/∂t at the first step.
         if let Some(f) = sim.fluid.as_mut() {
             f.theta_f_old.copy_from_slice(&f.theta_f);
@@ -340,46 +367,6 @@ impl Simulation {
                 sync_periodic_faces(&self.grid, a, &mut self.solids_vel[a]);
             }
         }
-        // Stress and its gradient.
-        if let Some(st) = self.scene.stress {
-            let (tau, tp) = (&mut self.tau, &self.theta_p);
-            tau.par_iter_mut()
-                .zip(tp.par_iter())
-                .for_each(|(t, th)| *t = harris_crighton::stress(&st, *th));
-            for a in 0..3 {
-                let grid = &self.grid;
-                let tau = &self.tau;
-                let tpf = &self.theta_pf[a];
-                let n = grid.n[a];
-                let h = grid.h[a];
-                let periodic = grid.periodic[a];
-                self.stress_grad[a]
-                    .par_iter_mut()
-                    .enumerate()
-                    .for_each(|(f, sg)| {
-                        let ijk = grid.face_ijk(a, f);
-                        let i = ijk[a];
-                        let (lo, hi) = if i > 0 && i < n {
-                            let mut l = ijk;
-                            l[a] -= 1;
-                            (l, ijk)
-                        } else if periodic && i == 0 || periodic && i == n {
-                            let mut l = ijk;
-                            l[a] = n - 1;
-                            let mut hh = ijk;
-                            hh[a] = 0;
-                            (l, hh)
-                        } else {
-                            *sg = 0.0;
-                            return;
-                        };
-                        let g = (tau[grid.cell(hi[0], hi[1], hi[2])]
-                            - tau[grid.cell(lo[0], lo[1], lo[2])])
-                            / h;
-                        *sg = g / tpf[f].max(THETA_P_MIN);
-                    });
-            }
-        }
         // Fluid fractions.
         if let Some(fl) = self.fluid.as_mut() {
             std::mem::swap(&mut fl.theta_f, &mut fl.theta_f_old);
@@ -396,6 +383,103 @@ impl Simulation {
             }
         }
         self.timers.mapping += t0.elapsed().as_secs_f64();
+    }
+
+    /// Stage 3a: the particle stress at the end of the step, τ(θ̂), from the
+    /// implicit solve (see [`packing`]), and its gradient on the faces.
+    fn implicit_stress(&mut self) {
+        let Some(st) = self.scene.stress else {
+            return;
+        };
+        let t0 = Instant::now();
+        let dt = self.dt;
+        // Mobility of the parcels of each cell, volume-weighted over species.
+        {
+            let rho = &self.rho_species;
+            let dd = &self.drag_diameter;
+            let tps = &self.theta_p_species;
+            let tp = &self.theta_p;
+            let fl = self.fluid.as_ref().map(|f| (f.rho, f.mu));
+            let hind = self.scene.drag.hindrance;
+            self.mobility.par_iter_mut().enumerate().for_each(|(c, m)| {
+                let (mut num, mut den) = (0.0, 0.0);
+                for (s, &rho_p) in rho.iter().enumerate() {
+                    let w = if tp[c] > 0.0 { tps[s][c] } else { 1.0 };
+                    if w <= 0.0 || dd[s] <= 0.0 {
+                        continue;
+                    }
+                    let d = match fl {
+                        Some((rf, mu)) => drag::drag_per_mass(
+                            hind,
+                            rf,
+                            mu,
+                            rho_p,
+                            0.5 * dd[s],
+                            0.0,
+                            1.0 - tp[c].min(0.99),
+                        ),
+                        None => 0.0,
+                    };
+                    num += w / (rho_p * (1.0 + dt * d));
+                    den += w;
+                }
+                *m = if den > 0.0 { num / den } else { 0.0 };
+            });
+        }
+        let pk = self.packing.as_mut().expect("packing exists with a stress");
+        let geo = &self.geo;
+        pk.predict(
+            &self.grid,
+            &geo.cell_open,
+            &geo.face_open,
+            &self.theta_p,
+            &self.theta_pf,
+            &self.solids_vel,
+            dt,
+        );
+        pk.solve(
+            &self.grid,
+            &geo.cell_open,
+            &geo.face_open,
+            &self.mobility,
+            dt,
+            &st,
+        );
+        self.tau.copy_from_slice(&pk.tau);
+        for a in 0..3 {
+            let grid = &self.grid;
+            let tau = &self.tau;
+            let tpf = &self.theta_pf[a];
+            let n = grid.n[a];
+            let h = grid.h[a];
+            let periodic = grid.periodic[a];
+            self.stress_grad[a]
+                .par_iter_mut()
+                .enumerate()
+                .for_each(|(f, sg)| {
+                    let ijk = grid.face_ijk(a, f);
+                    let i = ijk[a];
+                    let (lo, hi) = if i > 0 && i < n {
+                        let mut l = ijk;
+                        l[a] -= 1;
+                        (l, ijk)
+                    } else if periodic && i == 0 || periodic && i == n {
+                        let mut l = ijk;
+                        l[a] = n - 1;
+                        let mut hh = ijk;
+                        hh[a] = 0;
+                        (l, hh)
+                    } else {
+                        *sg = 0.0;
+                        return;
+                    };
+                    let g = (tau[grid.cell(hi[0], hi[1], hi[2])]
+                        - tau[grid.cell(lo[0], lo[1], lo[2])])
+                        / h;
+                    *sg = g / tpf[f].max(THETA_P_MIN);
+                });
+        }
+        self.timers.packing += t0.elapsed().as_secs_f64();
     }
 
     /// Stage 2: the next Δt and the criterion that set it.
@@ -436,46 +520,6 @@ impl Simulation {
         if rate > 0.0 {
             take(t.cfl_parcel / rate, DtLimit::ParcelCfl);
         }
-        if let Some(st) = self.scene.stress {
-            if !self.parcels.is_empty() {
-                // Close-pack stiffness: the stress acts like a spring of frequency
-                // ω = 2c/h on the shortest resolved wave, c = sqrt(dτ/dθ / ρp), and the
-                // implicit drag D damps it. The explicit spring with implicit damping is
-                // stable for Δt² ω² ≤ 2 (2 + Δt D), i.e. Δt ≤ (D + sqrt(D² + 4ω²)) / ω²
-                // (= 2/ω undamped, ≈ 2D/ω² when overdamped); cfl_packing scales it.
-                let max_tp = self.theta_p.par_iter().cloned().reduce(|| 0.0, f64::max);
-                let th = max_tp.min(harris_crighton::STIFFNESS_CAP * st.theta_cp);
-                let dtau = harris_crighton::stress_derivative(&st, th);
-                let mut worst = f64::INFINITY;
-                for (s, &rho_p) in self.rho_species.iter().enumerate() {
-                    let d_max = self.max_diameter[s];
-                    if d_max <= 0.0 {
-                        continue;
-                    }
-                    let c = (dtau / rho_p).sqrt();
-                    let omega = 2.0 * c / grid.min_spacing();
-                    let damping = match &self.fluid {
-                        Some(f) => drag::drag_per_mass(
-                            self.scene.drag.hindrance,
-                            f.rho,
-                            f.mu,
-                            rho_p,
-                            0.5 * d_max,
-                            0.0,
-                            1.0 - th,
-                        ),
-                        None => 0.0,
-                    };
-                    if omega > 0.0 {
-                        worst = worst.min(
-                            (damping + (damping * damping + 4.0 * omega * omega).sqrt())
-                                / (omega * omega),
-                        );
-                    }
-                }
-                take(t.cfl_packing * worst, DtLimit::Packing);
-            }
-        }
         let left = t.end - self.time;
         if left < dt * (1.0 + 1e-9) {
             dt = left.max(0.0);
@@ -501,7 +545,6 @@ impl Simulation {
             let fl = self.fluid.as_ref();
             let rho_sp = &self.rho_species;
             let sg = &self.stress_grad;
-            let usv = &self.solids_vel;
             self.dprime
                 .par_iter_mut()
                 .zip(self.accel.par_iter_mut())
@@ -534,29 +577,11 @@ impl Simulation {
                     for a in 0..3 {
                         a_ns[a] = g[a] - gp[a] / rho_p;
                     }
+                    // Stress gradient at the end of the step (implicit, no limiter).
                     let mut s = [0.0; 3];
-                    if let Some(st) = stress {
+                    if stress.is_some() {
                         for a in 0..3 {
-                            let stn = m.stencil(Lattice::Face(a), x);
-                            let (mut sga, mut usa) = (0.0, 0.0);
-                            for q in 0..8 {
-                                sga += stn.w[q] * sg[a][stn.idx[q]];
-                                usa += stn.w[q] * usv[a][stn.idx[q]];
-                            }
-                            // Velocity the parcel would reach without the stress.
-                            let u_pred =
-                                (p.vel[i][a] + dt * (dp * uf[a] + a_ns[a])) / (1.0 + dt * dp);
-                            let u_rel = u_pred - usa;
-                            let du_raw = -dt * sga / rho_p / (1.0 + dt * dp);
-                            // Correction limiter: the stress may only oppose the parcel's motion
-                            // relative to the mean solids velocity, by at most (1 + e) of it.
-                            let du = if du_raw * u_rel < 0.0 {
-                                du_raw.signum()
-                                    * du_raw.abs().min((1.0 + st.restitution) * u_rel.abs())
-                            } else {
-                                0.0
-                            };
-                            s[a] = du * (1.0 + dt * dp) / dt;
+                            s[a] = -m.interpolate(Lattice::Face(a), &sg[a], x) / rho_p;
                         }
                     }
                     *dpr = dpr_v;
@@ -678,6 +703,7 @@ impl Simulation {
         if dt <= 0.0 {
             return Ok(());
         }
+        self.implicit_stress();
         self.parcel_forces();
         if self.fluid.is_some() {
             let t0 = Instant::now();
@@ -776,10 +802,15 @@ impl Simulation {
                 0
             };
         let nsp = self.rho_species.len();
-        // Cell arrays: θp, τ, per species θp; three face arrays per axis (θp, ū_s, ∇τ).
-        let mut per_cell = 8 * (2 + nsp) + 3 * 3 * 8;
+        // Cell arrays: θp, τ, mobility, per species θp; three face arrays per axis (θp, ū_s, ∇τ).
+        let mut per_cell = 8 * (3 + nsp) + 3 * 3 * 8;
         // Deposition buffers: (1 + nsp) cell quantities and 2 per face axis, CHUNKS copies.
         per_cell += crate::particles::mapping::CHUNKS * 8 * ((1 + nsp) + 3 * 2);
+        if self.packing.is_some() {
+            // θ*, θ̂, τ, residual, diagonal, five CG vectors, flag; six links (12 B each)
+            // and one coefficient per face.
+            per_cell += 8 * 10 + 1 + 6 * 12 + 3 * 8;
+        }
         if self.fluid.is_some() {
             // Cells: p, θf, θf°, rhs, p', r, z, q, s, diag; faces: u, θf, θf°, β, src, ∇p, û, d, K.
             per_cell += 8 * 10 + 3 * 9 * 8;

@@ -35,7 +35,6 @@ pub fn base_scene(size: Vec3, cells: [usize; 3], fluid: Option<FluidSpec>) -> Sc
             max_dt: 1e-3,
             cfl_fluid: 0.5,
             cfl_parcel: 0.3,
-            cfl_packing: 0.3,
             pressure_tolerance: 1e-10,
             pressure_max_iterations: 5000,
         },

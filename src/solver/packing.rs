@@ -1,0 +1,481 @@
+//! Implicit particle normal stress: the `∇τp^{n+1}` of the parcel update E6.
+//!
+//! The Harris–Crighton stress (E12) is singular at close pack, so an
+//! explicit stress gradient needs a time step that vanishes there, and a
+//! velocity limiter that (as OpenFOAM's explicit packing model and MFIX-PIC
+//! do) measures the parcel's motion against the local mean solids velocity
+//! gives no resistance at all to a collective compaction. Here the stress is
+//! evaluated at the end of the step instead, from the particle continuity
+//! equation: with the stress-free predicted solids fraction
+//!
+//! ```text
+//! θ*  = θp^n − Δt ∇·(θp ū_s^n)                      (ū_s: mean solids velocity on faces)
+//! ```
+//!
+//! and the solids flux that the stress gradient itself drives during the step,
+//! `−Δt² M ∇τ(θ̂)` with the mobility `M = 1/(ρp (1 + Δt Dp))` of the implicit
+//! parcel update (E6), the end-of-step fraction θ̂ satisfies the nonlinear,
+//! monotone diffusion equation
+//!
+//! ```text
+//! open_c (θ̂_c − θ*_c) + Σ_faces w_f (τ(θ̂_c) − τ(θ̂_nb)) = 0,   w_f = fo_f Δt² M_f / h_a²
+//! ```
+//!
+//! (no flux through walls and outlets). It is solved by Newton's method in τ
+//! (`θ(τ)` is concave, so after the first step the iterates approach the root
+//! from below and never overshoot it), each Newton system
+//! `(open/τ'(θ) + L) δτ = −F` being symmetric positive definite and solved by
+//! Jacobi-preconditioned CG. The parcels then feel `−∇τ(θ̂)/(ρp θp)`, with no
+//! limiter: the backward-Euler treatment damps the stiff close-pack mode for
+//! any Δt (a bed at rest settles in a couple of steps instead of jittering),
+//! and θ̂ cannot overshoot because the discrete diffusion is monotone.
+//!
+//! This is the approach of OpenFOAM's implicit packing model (a diffusion
+//! equation for the volume fraction with coefficient Δt dτ/dθ / ρp) taken to
+//! convergence on the full nonlinear stress and started from the predicted
+//! fraction, so that the parcel velocity enters and the stiff mode is damped.
+
+use crate::fluid::linalg::{axpy, Reducer};
+use crate::grid::Grid;
+use crate::models::harris_crighton;
+use crate::scene::StressSpec;
+use rayon::prelude::*;
+
+/// The solve runs only when some cell's predicted fraction reaches this
+/// fraction of θcp; below it the stress (< 0.05 Ps for β ≥ 2) is taken from θ*.
+const DENSE_FRACTION: f64 = 0.3;
+/// Cells below this fraction of θcp are not unknowns (their stress is that of
+/// θ*, at most ~1e-6 Ps): dτ/dθ → 0 as θ → 0 for β > 1.
+const ACTIVE_FRACTION: f64 = 1e-3;
+/// Newton stops when every cell's residual is below this [-] (a solids-fraction error).
+const NEWTON_TOLERANCE: f64 = 1e-9;
+const NEWTON_MAX_ITERATIONS: usize = 40;
+/// Relative residual of each (inexact) Newton system.
+const CG_TOLERANCE: f64 = 1e-6;
+const CG_MAX_ITERATIONS: usize = 500;
+/// The largest decrease of τ in one Newton step (a factor), so that an
+/// over-packed start (τ on the ε floor, ~10⁷ Ps) is brought down in a few
+/// steps without leaving the physical range.
+const MAX_DECREASE: f64 = 1e-3;
+
+/// Neighbour of a cell across one of its six faces.
+#[derive(Debug, Clone, Copy)]
+struct Link {
+    cell: u32,
+    /// Index of the face coefficient (axis-major: offset of the axis + face).
+    face: u32,
+}
+
+/// Scratch and results of the implicit stress solve.
+#[derive(Debug, Clone)]
+pub struct Packing {
+    /// Six links per cell (None: wall, outlet, or solid).
+    links: Vec<[Option<Link>; 6]>,
+    face_offset: [usize; 3],
+    /// Face coefficients w_f [1/Pa], all axes back to back.
+    w: Vec<f64>,
+    /// θ* (predicted), θ̂ (iterate) and τ(θ̂).
+    pub theta_star: Vec<f64>,
+    pub theta: Vec<f64>,
+    pub tau: Vec<f64>,
+    active: Vec<bool>,
+    res: Vec<f64>,
+    diag: Vec<f64>,
+    x: Vec<f64>,
+    r: Vec<f64>,
+    z: Vec<f64>,
+    s: Vec<f64>,
+    q: Vec<f64>,
+    red: Reducer,
+    /// Newton and total CG iterations of the last solve, and its largest residual.
+    pub last_newton: usize,
+    pub last_cg: usize,
+    pub last_residual: f64,
+}
+
+impl Packing {
+    pub fn new(grid: &Grid, cell_open: &[f64], face_open: &[Vec<f64>; 3]) -> Self {
+        let nc = grid.ncells();
+        let face_offset = [0, grid.nfaces(0), grid.nfaces(0) + grid.nfaces(1)];
+        let mut links = vec![[None; 6]; nc];
+        for (c, l) in links.iter_mut().enumerate() {
+            if cell_open[c] <= 0.0 {
+                continue;
+            }
+            let ijk = grid.cell_ijk(c);
+            for a in 0..3 {
+                let n = grid.n[a];
+                for side in 0..2 {
+                    let (nb, face) = if side == 0 {
+                        if ijk[a] > 0 {
+                            let mut t = ijk;
+                            t[a] -= 1;
+                            (Some(t), ijk)
+                        } else if grid.periodic[a] && n > 1 {
+                            let mut t = ijk;
+                            t[a] = n - 1;
+                            (Some(t), ijk)
+                        } else {
+                            (None, ijk)
+                        }
+                    } else if ijk[a] + 1 < n {
+                        let mut t = ijk;
+                        t[a] += 1;
+                        (Some(t), t)
+                    } else if grid.periodic[a] && n > 1 {
+                        let mut t = ijk;
+                        t[a] = 0;
+                        (Some(t), t)
+                    } else {
+                        (None, ijk)
+                    };
+                    if let Some(t) = nb {
+                        let f = grid.face(a, face[0], face[1], face[2]);
+                        let nbc = grid.cell(t[0], t[1], t[2]);
+                        if face_open[a][f] > 0.0 && cell_open[nbc] > 0.0 {
+                            l[2 * a + side] = Some(Link {
+                                cell: nbc as u32,
+                                face: (face_offset[a] + f) as u32,
+                            });
+                        }
+                    }
+                }
+            }
+        }
+        let nf = face_offset[2] + grid.nfaces(2);
+        Packing {
+            links,
+            face_offset,
+            w: vec![0.0; nf],
+            theta_star: vec![0.0; nc],
+            theta: vec![0.0; nc],
+            tau: vec![0.0; nc],
+            active: vec![false; nc],
+            res: vec![0.0; nc],
+            diag: vec![0.0; nc],
+            x: vec![0.0; nc],
+            r: vec![0.0; nc],
+            z: vec![0.0; nc],
+            s: vec![0.0; nc],
+            q: vec![0.0; nc],
+            red: Reducer::default(),
+            last_newton: 0,
+            last_cg: 0,
+            last_residual: 0.0,
+        }
+    }
+
+    /// The predicted fraction θ* from θp^n and the face solids flux θpf ū_s.
+    pub fn predict(
+        &mut self,
+        grid: &Grid,
+        cell_open: &[f64],
+        face_open: &[Vec<f64>; 3],
+        theta_p: &[f64],
+        theta_pf: &[Vec<f64>; 3],
+        solids_vel: &[Vec<f64>; 3],
+        dt: f64,
+    ) {
+        let links = &self.links;
+        let off = self.face_offset;
+        self.theta_star
+            .par_iter_mut()
+            .enumerate()
+            .for_each(|(c, ts)| {
+                if cell_open[c] <= 0.0 {
+                    *ts = 0.0;
+                    return;
+                }
+                let mut div = 0.0;
+                for a in 0..3 {
+                    for side in 0..2 {
+                        if let Some(l) = links[c][2 * a + side] {
+                            let f = l.face as usize - off[a];
+                            let flux = face_open[a][f] * theta_pf[a][f] * solids_vel[a][f];
+                            // Outward flux: + on the high face, − on the low face.
+                            div += if side == 1 { flux } else { -flux } / grid.h[a];
+                        }
+                    }
+                }
+                *ts = (theta_p[c] - dt * div / cell_open[c]).clamp(0.0, 1.0 - 1e-9);
+            });
+    }
+
+    /// Solves for θ̂ and τ(θ̂), given θ* (from [`Packing::predict`]) and the
+    /// cell mobility `mobility` = 1/(ρp (1 + Δt Dp)) [m³/kg·…] averaged over
+    /// the parcels of each cell.
+    pub fn solve(
+        &mut self,
+        grid: &Grid,
+        cell_open: &[f64],
+        face_open: &[Vec<f64>; 3],
+        mobility: &[f64],
+        dt: f64,
+        st: &StressSpec,
+    ) {
+        let nc = grid.ncells();
+        let act_min = ACTIVE_FRACTION * st.theta_cp;
+        let dense = DENSE_FRACTION * st.theta_cp;
+        self.last_newton = 0;
+        self.last_cg = 0;
+        self.last_residual = 0.0;
+        // Start: θ̂ = θ*, τ = τ(θ*).
+        self.theta.copy_from_slice(&self.theta_star);
+        let (theta, tau) = (&self.theta, &mut self.tau);
+        tau.par_iter_mut()
+            .zip(theta.par_iter())
+            .for_each(|(t, th)| *t = harris_crighton::stress(st, *th));
+        let mut any = false;
+        for c in 0..nc {
+            self.active[c] = cell_open[c] > 0.0 && self.theta_star[c] >= act_min;
+            any |= self.active[c] && self.theta_star[c] >= dense;
+        }
+        if !any {
+            return;
+        }
+        // Face coefficients.
+        for a in 0..3 {
+            let h2 = grid.h[a] * grid.h[a];
+            let off = self.face_offset[a];
+            for c in 0..nc {
+                if let Some(l) = self.links[c][2 * a + 1] {
+                    let f = l.face as usize - off;
+                    let m = 0.5 * (mobility[c] + mobility[l.cell as usize]);
+                    self.w[l.face as usize] = face_open[a][f] * dt * dt * m / h2;
+                }
+            }
+        }
+        for it in 1..=NEWTON_MAX_ITERATIONS {
+            // Residual and the Jacobian's diagonal term open/τ'.
+            let worst = self.residual(cell_open);
+            self.last_residual = worst;
+            if worst <= NEWTON_TOLERANCE {
+                break;
+            }
+            self.last_newton = it;
+            {
+                let (diag, theta, active) = (&mut self.diag, &self.theta, &self.active);
+                diag.par_iter_mut().enumerate().for_each(|(c, d)| {
+                    *d = if active[c] {
+                        cell_open[c] / harris_crighton::stress_derivative(st, theta[c])
+                    } else {
+                        0.0
+                    };
+                });
+            }
+            self.last_cg += self.cg();
+            // Update τ, then θ = θ(τ).
+            let (x, tau, theta, active) = (&self.x, &mut self.tau, &mut self.theta, &self.active);
+            tau.par_iter_mut()
+                .zip(theta.par_iter_mut())
+                .enumerate()
+                .for_each(|(c, (t, th))| {
+                    if !active[c] {
+                        return;
+                    }
+                    let new = (*t + x[c]).max(MAX_DECREASE * *t);
+                    *th = harris_crighton::inverse(st, new, *th);
+                    *t = harris_crighton::stress(st, *th);
+                });
+        }
+    }
+
+    /// F_c = open_c (θ̂_c − θ*_c) + Σ w (τ_c − τ_nb) on active cells, into
+    /// `res` (zero elsewhere); returns max |F_c| / open_c.
+    fn residual(&mut self, cell_open: &[f64]) -> f64 {
+        let (links, w, tau, theta, ts, active) = (
+            &self.links,
+            &self.w,
+            &self.tau,
+            &self.theta,
+            &self.theta_star,
+            &self.active,
+        );
+        self.res.par_iter_mut().enumerate().for_each(|(c, r)| {
+            if !active[c] {
+                *r = 0.0;
+                return;
+            }
+            let mut f = cell_open[c] * (theta[c] - ts[c]);
+            for l in links[c].iter().flatten() {
+                f += w[l.face as usize] * (tau[c] - tau[l.cell as usize]);
+            }
+            *r = f;
+        });
+        self.res
+            .iter()
+            .zip(cell_open)
+            .map(|(r, o)| if *o > 0.0 { r.abs() / o } else { 0.0 })
+            .fold(0.0, f64::max)
+    }
+
+    /// y = (diag + L) x over active cells (x = 0 on inactive ones).
+    fn apply(
+        links: &[[Option<Link>; 6]],
+        w: &[f64],
+        diag: &[f64],
+        active: &[bool],
+        x: &[f64],
+        y: &mut [f64],
+    ) {
+        y.par_iter_mut().enumerate().for_each(|(c, yc)| {
+            if !active[c] {
+                *yc = 0.0;
+                return;
+            }
+            let mut acc = diag[c] * x[c];
+            for l in links[c].iter().flatten() {
+                let nb = l.cell as usize;
+                let xn = if active[nb] { x[nb] } else { 0.0 };
+                acc += w[l.face as usize] * (x[c] - xn);
+            }
+            *yc = acc;
+        });
+    }
+
+    /// Jacobi-PCG for (diag + L) x = −res; returns the iterations.
+    fn cg(&mut self) -> usize {
+        let (links, w, diag, active) = (&self.links, &self.w, &self.diag, &self.active);
+        // Preconditioner: the operator's diagonal.
+        let pre = |c: usize| -> f64 {
+            let mut d = diag[c];
+            for l in links[c].iter().flatten() {
+                d += w[l.face as usize];
+            }
+            if d > 0.0 {
+                1.0 / d
+            } else {
+                0.0
+            }
+        };
+        self.x.iter_mut().for_each(|v| *v = 0.0);
+        let (r, res) = (&mut self.r, &self.res);
+        r.par_iter_mut()
+            .zip(res.par_iter())
+            .for_each(|(r, f)| *r = -f);
+        let bnorm = self.red.dot(&self.r, &self.r).sqrt();
+        if bnorm == 0.0 {
+            return 0;
+        }
+        let (z, r) = (&mut self.z, &self.r);
+        z.par_iter_mut()
+            .enumerate()
+            .for_each(|(c, z)| *z = r[c] * pre(c));
+        self.s.copy_from_slice(&self.z);
+        let mut rz = self.red.dot(&self.r, &self.z);
+        let mut it = 0;
+        while it < CG_MAX_ITERATIONS {
+            it += 1;
+            Self::apply(links, w, diag, active, &self.s, &mut self.q);
+            let sq = self.red.dot(&self.s, &self.q);
+            if sq <= 0.0 {
+                break;
+            }
+            let alpha = rz / sq;
+            axpy(alpha, &self.s, &mut self.x);
+            axpy(-alpha, &self.q, &mut self.r);
+            if self.red.dot(&self.r, &self.r).sqrt() <= CG_TOLERANCE * bnorm {
+                break;
+            }
+            let (z, r) = (&mut self.z, &self.r);
+            z.par_iter_mut()
+                .enumerate()
+                .for_each(|(c, z)| *z = r[c] * pre(c));
+            let rz_new = self.red.dot(&self.r, &self.z);
+            let beta = rz_new / rz;
+            rz = rz_new;
+            let (s, z) = (&mut self.s, &self.z);
+            s.par_iter_mut()
+                .zip(z.par_iter())
+                .for_each(|(s, z)| *s = z + beta * *s);
+        }
+        it
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spec() -> StressSpec {
+        StressSpec {
+            ps: 10.0,
+            beta: 3.0,
+            theta_cp: 0.6,
+            epsilon: 1e-7,
+        }
+    }
+
+    fn column(n: usize) -> (Grid, Vec<f64>, [Vec<f64>; 3]) {
+        let g = Grid::new(
+            [0.0; 3],
+            [0.01, 0.01, 0.01 * n as f64],
+            [1, 1, n],
+            [false; 3],
+        );
+        let open = vec![1.0; g.ncells()];
+        let fo = [
+            vec![1.0; g.nfaces(0)],
+            vec![1.0; g.nfaces(1)],
+            vec![1.0; g.nfaces(2)],
+        ];
+        (g, open, fo)
+    }
+
+    /// An over-packed layer relaxes below close pack, conserving solids
+    /// volume (the discrete diffusion has no flux through the walls), and the
+    /// result satisfies the discrete equation.
+    #[test]
+    fn over_packed_column_relaxes_and_conserves_volume() {
+        let (g, open, fo) = column(8);
+        let st = spec();
+        let mut pk = Packing::new(&g, &open, &fo);
+        let theta0 = [0.7, 0.65, 0.55, 0.4, 0.1, 0.05, 0.02, 0.01];
+        pk.theta_star.copy_from_slice(&theta0);
+        let mob = vec![1.0 / 2500.0; 8];
+        pk.solve(&g, &open, &fo, &mob, 1e-2, &st);
+        let before: f64 = theta0.iter().sum();
+        let after: f64 = pk.theta.iter().sum();
+        approx::assert_relative_eq!(before, after, max_relative = 1e-8);
+        assert!(pk.last_residual <= NEWTON_TOLERANCE, "{}", pk.last_residual);
+        for &t in &pk.theta {
+            assert!(t < st.theta_cp, "{:?}", pk.theta);
+        }
+        // Monotone: the profile still decreases upwards.
+        for k in 1..8 {
+            assert!(pk.theta[k] <= pk.theta[k - 1] + 1e-12, "{:?}", pk.theta);
+        }
+    }
+
+    /// With no dense cell the solve does nothing: τ = τ(θ*).
+    #[test]
+    fn dilute_cells_are_left_alone() {
+        let (g, open, fo) = column(4);
+        let st = spec();
+        let mut pk = Packing::new(&g, &open, &fo);
+        pk.theta_star.copy_from_slice(&[0.05, 0.02, 0.0, 0.01]);
+        pk.solve(&g, &open, &fo, &[1e-3; 4], 1e-3, &st);
+        assert_eq!(pk.last_newton, 0);
+        assert_eq!(pk.theta, pk.theta_star);
+    }
+
+    /// The predicted fraction moves solids with the face flux and conserves them.
+    #[test]
+    fn prediction_is_conservative() {
+        let (g, open, fo) = column(4);
+        let mut pk = Packing::new(&g, &open, &fo);
+        let tp = [0.5, 0.5, 0.2, 0.0];
+        let mut tpf = [vec![0.0; 4], vec![0.0; 4], vec![0.0; g.nfaces(2)]];
+        let mut us = tpf.clone();
+        for f in 1..3 {
+            tpf[2][f] = 0.4;
+            us[2][f] = -0.01;
+        }
+        pk.predict(&g, &open, &fo, &tp, &tpf, &us, 0.1);
+        let s0: f64 = tp.iter().sum();
+        let s1: f64 = pk.theta_star.iter().sum();
+        approx::assert_relative_eq!(s0, s1, max_relative = 1e-12);
+        // The bottom cell gains what crosses face 1: 0.1 × 0.4 × 0.01 / 0.01.
+        approx::assert_relative_eq!(pk.theta_star[0], 0.5 + 0.04, max_relative = 1e-12);
+    }
+}
