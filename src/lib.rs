@@ -14,3 +14,4 @@ pub mod models;
 pub mod particles;
 pub mod scene;
 pub mod solver;
+pub mod theory;
