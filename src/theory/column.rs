@@ -19,7 +19,7 @@
 //! but the half-plateau position and the speeds are unbiased at first order;
 //! converge in the number of cells (tests do).
 
-use super::kynch::Component;
+use super::kynch::{sum_species, Component};
 use super::mlb::{Class, Model};
 
 /// The column state.
@@ -167,16 +167,7 @@ impl Column {
 
     /// Summed volume fraction of the components of `species` (all if `None`).
     pub fn species_profile(&self, heights: &[f64], species: Option<usize>) -> Vec<f64> {
-        let all = self.profile(heights);
-        let mut out = vec![0.0; heights.len()];
-        for (c, profile) in all.iter().enumerate() {
-            if species.is_none_or(|s| self.components[c].species == s) {
-                for (o, p) in out.iter_mut().zip(profile) {
-                    *o += p;
-                }
-            }
-        }
-        out
+        sum_species(&self.components, &self.profile(heights), species)
     }
 
     /// Total solids volume per unit area of each component [m] (conserved).

@@ -418,16 +418,7 @@ impl Kynch {
     /// Volume fraction of the components of `species` (all of them if
     /// `None`) summed, at `heights` at time `t`.
     pub fn species_profile_at(&self, t: f64, heights: &[f64], species: Option<usize>) -> Vec<f64> {
-        let all = self.profile_at(t, heights);
-        let mut out = vec![0.0; heights.len()];
-        for (c, profile) in all.iter().enumerate() {
-            if species.is_none_or(|s| self.components[c].species == s) {
-                for (o, p) in out.iter_mut().zip(profile) {
-                    *o += p;
-                }
-            }
-        }
-        out
+        sum_species(&self.components, &self.profile_at(t, heights), species)
     }
 
     /// The speed a measurement would report: the front of `species`
@@ -449,6 +440,24 @@ impl Kynch {
         );
         fit_speed(&t, &z, window)
     }
+}
+
+/// Sum of the per-component profiles `all[component][height]` over the
+/// components of `species` (all if `None`).
+pub(crate) fn sum_species(
+    components: &[Component],
+    all: &[Vec<f64>],
+    species: Option<usize>,
+) -> Vec<f64> {
+    let mut out = vec![0.0; all.first().map_or(0, Vec::len)];
+    for (c, profile) in components.iter().zip(all) {
+        if species.is_none_or(|s| c.species == s) {
+            for (o, p) in out.iter_mut().zip(profile) {
+                *o += p;
+            }
+        }
+    }
+    out
 }
 
 /// Concentrations above interface `k` (falling at `s`) from flux continuity

@@ -7,7 +7,7 @@
 //! * [`kynch`]: the Kynch shock construction for an initially uniform
 //!   suspension settling in a closed vessel: zones, interface speeds,
 //!   sediment, and the piecewise-constant profile at any time.
-//! * [`column`]: the same kinematic equations solved by finite volumes, for
+//! * [`mod@column`]: the same kinematic equations solved by finite volumes, for
 //!   size distributions with many sub-classes where the piecewise-constant
 //!   construction no longer exists.
 //! * [`interfaces`]: half-plateau front detection in a vertical profile and
