@@ -285,4 +285,19 @@ pub enum MonitorKind {
         points: usize,
         species: Option<usize>,
     },
+    /// Heights [m] of the settling interfaces, found by the rule of
+    /// [`crate::theory::interfaces`] in the cross-section-averaged profiles
+    /// sampled at `points` heights over the domain: the front of `small`
+    /// (clear liquid / small only), of `large` (small only / mixture), and
+    /// the sediment top.
+    Interfaces {
+        small: usize,
+        large: Option<usize>,
+        points: usize,
+        /// Plateau (initial) concentrations of `small` and `large` [-].
+        plateau_small: f64,
+        plateau_large: f64,
+        /// Concentration of the sediment [-] (θcp).
+        sediment: f64,
+    },
 }

@@ -36,7 +36,7 @@ fn interface_height(sim: &Simulation, level: f64) -> f64 {
 }
 
 #[test]
-#[ignore = "KNOWN FAILURE (issue 2 open): a lateral-flow instability starts at the suspension's top interface after ≈ 12 s and mixes the column; the fitted speed is off by −58 %"]
+#[ignore = "KNOWN FAILURE (issues 2/3): with 4 × 4 cells across, a lateral instability of the upper interface grows from round-off (e-folding ≈ 1.3 s at Δt = 15 ms with free-slip walls; later onset at smaller Δt: ≈ 12 s at 15 ms, ≈ 24 s at 3 ms) and mixes the column; one cell across is stable (verify_settling_davis)"]
 fn top_interface_falls_at_hindered_stokes_velocity() {
     let (rho_f, mu, rho_p, d, theta): (f64, f64, f64, f64, f64) =
         (992.0, 0.0667, 2440.0, 150e-6, 0.10);

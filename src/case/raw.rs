@@ -272,6 +272,12 @@ pub enum RawMonitor {
         points: i64,
         species: Option<String>,
     },
+    Interfaces {
+        name: String,
+        small: String,
+        large: Option<String>,
+        points: Option<i64>,
+    },
 }
 
 impl RawMonitor {
@@ -280,7 +286,8 @@ impl RawMonitor {
             RawMonitor::SolidsMass { name, .. }
             | RawMonitor::SolidsFlux { name, .. }
             | RawMonitor::Pressure { name, .. }
-            | RawMonitor::VolumeFractionLine { name, .. } => name,
+            | RawMonitor::VolumeFractionLine { name, .. }
+            | RawMonitor::Interfaces { name, .. } => name,
         }
     }
 }

@@ -606,6 +606,61 @@ pub fn build_scene(src: &Source, raw: RawCase) -> R<Scene> {
                     species: opt_species(species)?,
                 }
             }
+            RawMonitor::Interfaces {
+                small,
+                large,
+                points,
+                ..
+            } => {
+                let Some(st) = &stress else {
+                    return Err(c.err(
+                        &mp.k("type"),
+                        "an interfaces monitor needs a [stress] section: the sediment is detected at θcp",
+                    ));
+                };
+                let find = |key: &str, name: &str| lookup_species(&mp.k(key), name);
+                let s_small = find("small", small)?;
+                let s_large = match large {
+                    Some(l) => {
+                        let i = find("large", l)?;
+                        if i == s_small {
+                            return Err(c.err(&mp.k("large"), "must differ from `small`"));
+                        }
+                        Some(i)
+                    }
+                    None => None,
+                };
+                // Plateau: the largest volume fraction any fill gives the species.
+                let plateau = |sp: usize, key: &str| -> Result<f64, CaseError> {
+                    fills
+                        .iter()
+                        .filter(|f| f.species == sp)
+                        .map(|f| f.volume_fraction)
+                        .fold(None, |m: Option<f64>, v| Some(m.map_or(v, |m| m.max(v))))
+                        .ok_or_else(|| c.err(&mp.k(key), "no [[fill]] places this species"))
+                };
+                let plateau_small = plateau(s_small, "small")?;
+                let plateau_large = match s_large {
+                    Some(l) => plateau(l, "large")?,
+                    None => 0.0,
+                };
+                let nz = grid.cells[2];
+                let pts = match points {
+                    Some(p) if *p < 2 || *p > 100_000 => {
+                        return Err(c.err(&mp.k("points"), "must be an integer in [2, 100000]"))
+                    }
+                    Some(p) => *p as usize,
+                    None => 4 * nz + 1,
+                };
+                MonitorKind::Interfaces {
+                    small: s_small,
+                    large: s_large,
+                    points: pts,
+                    plateau_small,
+                    plateau_large,
+                    sediment: st.theta_cp,
+                }
+            }
         };
         monitors.push(MonitorSpec {
             name: name.to_string(),

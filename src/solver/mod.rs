@@ -555,22 +555,36 @@ impl Simulation {
                     let r = 0.5 * p.diameter[i];
                     let mut uf = [0.0; 3];
                     let mut gp = [0.0; 3];
+                    let mut sga = [0.0; 3];
                     let mut dp = 0.0;
-                    if let Some(f) = fl {
+                    // One stencil per axis for the fluid velocity, the pressure
+                    // gradient and the stress gradient.
+                    if fl.is_some() || stress.is_some() {
                         let mut slip2 = 0.0;
                         for a in 0..3 {
                             let st = m.stencil(Lattice::Face(a), x);
-                            let (mut u, mut gpa) = (0.0, 0.0);
-                            for q in 0..8 {
-                                u += st.w[q] * f.u[a][st.idx[q]];
-                                gpa += st.w[q] * f.grad_p[a][st.idx[q]];
+                            if let Some(f) = fl {
+                                let (mut u, mut gpa) = (0.0, 0.0);
+                                for q in 0..8 {
+                                    u += st.w[q] * f.u[a][st.idx[q]];
+                                    gpa += st.w[q] * f.grad_p[a][st.idx[q]];
+                                }
+                                uf[a] = u;
+                                gp[a] = gpa;
+                                slip2 += (u - p.vel[i][a]).powi(2);
                             }
-                            uf[a] = u;
-                            gp[a] = gpa;
-                            slip2 += (u - p.vel[i][a]).powi(2);
+                            if stress.is_some() {
+                                let mut v = 0.0;
+                                for q in 0..8 {
+                                    v += st.w[q] * sg[a][st.idx[q]];
+                                }
+                                sga[a] = v;
+                            }
                         }
-                        let tf = m.interpolate(Lattice::Cell, &f.theta_f, x);
-                        dp = drag::drag_per_mass(hind, f.rho, f.mu, rho_p, r, slip2.sqrt(), tf);
+                        if let Some(f) = fl {
+                            let tf = m.interpolate(Lattice::Cell, &f.theta_f, x);
+                            dp = drag::drag_per_mass(hind, f.rho, f.mu, rho_p, r, slip2.sqrt(), tf);
+                        }
                     }
                     let dpr_v = dp / (1.0 + dt * dp);
                     let mut a_ns = [0.0; 3];
@@ -578,12 +592,7 @@ impl Simulation {
                         a_ns[a] = g[a] - gp[a] / rho_p;
                     }
                     // Stress gradient at the end of the step (implicit, no limiter).
-                    let mut s = [0.0; 3];
-                    if stress.is_some() {
-                        for a in 0..3 {
-                            s[a] = -m.interpolate(Lattice::Face(a), &sg[a], x) / rho_p;
-                        }
-                    }
+                    let s = [0, 1, 2].map(|a| -sga[a] / rho_p);
                     *dpr = dpr_v;
                     *acc = [a_ns[0] + s[0], a_ns[1] + s[1], a_ns[2] + s[2]];
                 });

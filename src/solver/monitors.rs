@@ -1,9 +1,49 @@
 //! Monitors: named probes sampled during a run. This module computes the
 //! values; writing them is the output layer's job.
 
+use crate::grid::Grid;
 use crate::particles::mapping::Lattice;
 use crate::particles::Parcels;
 use crate::scene::{MonitorKind, Scene, Vec3};
+use crate::theory::interfaces;
+
+/// Cross-section average of a cell field at heights `z`: each cell layer's
+/// open-volume-weighted mean, interpolated linearly between layer centres
+/// (constant beyond the first and last centre).
+fn layer_profile(g: &Grid, open: &[f64], field: &[f64], z: &[f64]) -> Vec<f64> {
+    let nz = g.n[2];
+    let layers: Vec<f64> = (0..nz)
+        .map(|k| {
+            let (mut s, mut w) = (0.0, 0.0);
+            for j in 0..g.n[1] {
+                for i in 0..g.n[0] {
+                    let c = g.cell(i, j, k);
+                    s += open[c] * field[c];
+                    w += open[c];
+                }
+            }
+            if w > 0.0 {
+                s / w
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    z.iter()
+        .map(|&zz| {
+            let s = (zz - g.origin[2]) / g.h[2] - 0.5;
+            if s <= 0.0 {
+                layers[0]
+            } else if s >= (nz - 1) as f64 {
+                layers[nz - 1]
+            } else {
+                let k = s.floor() as usize;
+                let f = s - k as f64;
+                layers[k] * (1.0 - f) + layers[k + 1] * f
+            }
+        })
+        .collect()
+}
 
 /// Running state of the monitors (the cumulative fluxes).
 #[derive(Debug, Clone)]
@@ -54,6 +94,13 @@ impl MonitorState {
                     for i in 0..*points {
                         c.push((format!("{name}_{i:03}"), "-"));
                     }
+                }
+                MonitorKind::Interfaces { large, .. } => {
+                    c.push((format!("{name}_upper"), "m"));
+                    if large.is_some() {
+                        c.push((format!("{name}_lower"), "m"));
+                    }
+                    c.push((format!("{name}_sediment"), "m"));
                 }
             }
         }
@@ -154,6 +201,38 @@ impl super::Simulation {
                         let x = [0, 1, 2].map(|a| start[a] + t * (end[a] - start[a]));
                         out.push(mp.interpolate(Lattice::Cell, field, x));
                     }
+                }
+                MonitorKind::Interfaces {
+                    small,
+                    large,
+                    points,
+                    plateau_small,
+                    plateau_large,
+                    sediment,
+                } => {
+                    let g = &self.grid;
+                    let z = interfaces::line_heights(g.origin[2], g.max_corner()[2], *points);
+                    let small_p =
+                        layer_profile(g, &self.geo.cell_open, &self.theta_p_species[*small], &z);
+                    let large_p = match large {
+                        Some(l) => {
+                            layer_profile(g, &self.geo.cell_open, &self.theta_p_species[*l], &z)
+                        }
+                        None => vec![0.0; z.len()],
+                    };
+                    let rule = interfaces::BidisperseRule {
+                        small: interfaces::Rule::given(*plateau_small),
+                        large: interfaces::Rule::given(plateau_large.max(f64::MIN_POSITIVE)),
+                        suspension: plateau_small + plateau_large,
+                        sediment: *sediment,
+                        sediment_persist: 3,
+                    };
+                    let found = interfaces::bidisperse_interfaces(&z, &small_p, &large_p, &rule);
+                    out.push(found.upper.map_or(f64::NAN, |f| f.height));
+                    if large.is_some() {
+                        out.push(found.lower.map_or(f64::NAN, |f| f.height));
+                    }
+                    out.push(found.sediment_top.unwrap_or(f64::NAN));
                 }
             }
         }

@@ -21,6 +21,7 @@ pub mod column;
 pub mod interfaces;
 pub mod kynch;
 pub mod mlb;
+pub mod scene;
 
 pub use column::Column;
 pub use interfaces::{
