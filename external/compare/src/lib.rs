@@ -1,0 +1,14 @@
+//! Cross-code checks (issue 6): turns a cpfd case file into the inputs of
+//! other codes — OpenFOAM's MPPICFoam ([`mppic`]) and LIGGGHTS DEM
+//! ([`liggghts`]) — and reads their results back into the common
+//! `profiles.csv` ([`profiles`]).
+
+pub mod error;
+pub mod foam;
+pub mod liggghts;
+pub mod meta;
+pub mod mppic;
+pub mod profiles;
+pub mod scene_util;
+
+pub use error::{Error, Result};

@@ -1,0 +1,175 @@
+//! `cpfd-compare`: exports cpfd cases to other codes and reads their results.
+
+use clap::{Parser, Subcommand, ValueEnum};
+use compare::{liggghts, mppic, profiles};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "cpfd-compare", version, about = "Cross-code checks for cpfd (MPPICFoam, LIGGGHTS)")]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum Code {
+    /// OpenFOAM v1912 MPPICFoam.
+    Mppic,
+    /// LIGGGHTS 3.8 DEM with the liquid as external forces.
+    Liggghts,
+    /// OpenFOAM multiphaseEulerFoam (not written yet).
+    TwoFluid,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum From {
+    Openfoam,
+    Liggghts,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum PackingArg {
+    Explicit,
+    Implicit,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Turn a cpfd case file into another code's input folder.
+    Export {
+        #[arg(long, value_enum)]
+        code: Code,
+        /// The cpfd case file.
+        case: PathBuf,
+        /// Folder to write (created; files in it are overwritten).
+        outdir: PathBuf,
+        /// Override the end time [s] (e.g. a few steps for a smoke test).
+        #[arg(long)]
+        end: Option<f64>,
+        /// Override the time step [s].
+        #[arg(long)]
+        dt: Option<f64>,
+        /// Override the output interval [s].
+        #[arg(long)]
+        write_interval: Option<f64>,
+        /// MPPICFoam packing model.
+        #[arg(long, value_enum, default_value = "explicit")]
+        packing: PackingArg,
+        /// LIGGGHTS: about how many particles the simulated slab holds.
+        #[arg(long, default_value_t = 3000)]
+        particles: usize,
+        /// LIGGGHTS: Young's modulus used in the run [Pa].
+        #[arg(long)]
+        youngs: Option<f64>,
+    },
+    /// Convert a run folder's output into profiles.csv
+    /// (time_s, z_m, species, volume_fraction).
+    Profiles {
+        #[arg(long, value_enum)]
+        from: From,
+        /// The exported and run folder (has export.json).
+        rundir: PathBuf,
+        /// Output file; default RUNDIR/profiles.csv.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+}
+
+fn run(cli: Cli) -> Result<(), String> {
+    match cli.cmd {
+        Cmd::Export {
+            code,
+            case,
+            outdir,
+            end,
+            dt,
+            write_interval,
+            packing,
+            particles,
+            youngs,
+        } => {
+            let (scene, _) = cpfd::case::load_case(&case).map_err(|e| e.to_string())?;
+            let case_file = case.display().to_string();
+            let meta = match code {
+                Code::Mppic => mppic::export(
+                    &scene,
+                    &outdir,
+                    &mppic::Options {
+                        packing: match packing {
+                            PackingArg::Explicit => mppic::Packing::Explicit,
+                            PackingArg::Implicit => mppic::Packing::Implicit,
+                        },
+                        dt,
+                        end,
+                        write_interval,
+                        case_file,
+                    },
+                ),
+                Code::Liggghts => {
+                    let mut o = liggghts::Options {
+                        target_particles: particles,
+                        dt,
+                        end,
+                        write_interval,
+                        case_file,
+                        ..Default::default()
+                    };
+                    if let Some(e) = youngs {
+                        o.material.youngs = e;
+                    }
+                    liggghts::export(&scene, &outdir, &o)
+                }
+                Code::TwoFluid => {
+                    return Err(
+                        "export --code two-fluid (multiphaseEulerFoam) is not written yet".into(),
+                    )
+                }
+            }
+            .map_err(|e| e.to_string())?;
+            println!(
+                "wrote {} input for `{}` to {}: {} cells, {} {}, dt {} s, {} steps",
+                meta.code,
+                meta.case_name,
+                outdir.display(),
+                meta.cells,
+                meta.parcels,
+                if meta.code == "mppic" { "parcels" } else { "particles" },
+                meta.dt,
+                meta.steps
+            );
+            for n in &meta.notes {
+                println!("  * {n}");
+            }
+            Ok(())
+        }
+        Cmd::Profiles { from, rundir, out } => {
+            let rows = match from {
+                From::Openfoam => mppic::profiles(&rundir),
+                From::Liggghts => liggghts::profiles(&rundir),
+            }
+            .map_err(|e| e.to_string())?;
+            let out = out.unwrap_or_else(|| rundir.join("profiles.csv"));
+            profiles::write_csv_file(&rows, &out).map_err(|e| e.to_string())?;
+            let times: std::collections::BTreeSet<u64> =
+                rows.iter().map(|r| r.time.to_bits()).collect();
+            println!(
+                "wrote {} ({} rows, {} times)",
+                out.display(),
+                rows.len(),
+                times.len()
+            );
+            Ok(())
+        }
+    }
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,34 @@
+#!/usr/bin/env bash
+# Runs a settling case in LIGGGHTS 3.8 (DEM, liquid as external forces, one core):
+#   scripts/run-liggghts-settling.sh [CASE.toml] [OUTDIR] [export options...]
+# CASE defaults to cases/ci_settling_short.toml, OUTDIR to
+# runs/external/liggghts-<case name>. Export options go to
+# `cpfd-compare export --code liggghts` (e.g. --particles 3000, --youngs 1e7).
+# Writes OUTDIR/log.liggghts, run.json (wall time, exit code, particles,
+# steps) and profiles.csv; exits with LIGGGHTS' code.
+set -euo pipefail
+source "$(dirname "$0")/external-common.sh"
+case_file="${1:-$root/cases/ci_settling_short.toml}"
+name="$(basename "$case_file" .toml)"
+out="${2:-$root/runs/external/liggghts-$name}"
+shift $(( $# > 2 ? 2 : $# ))
+bin="$(compare_bin)"
+command -v liggghts >/dev/null || { echo "liggghts not installed: run scripts/install-external.sh" >&2; exit 2; }
+rm -rf "$out"
+"$bin" export --code liggghts "$case_file" "$out" "$@"
+cd "$out"
+t0=$(now)
+set +e
+liggghts -in in.liggghts -log log.liggghts -screen none -nocite
+rc=$?
+set -e
+t1=$(now)
+wall=$(elapsed "$t0" "$t1")
+steps=$(json_num export.json steps)
+write_run_json run.json liggghts "$wall" "$rc" 0 "$(json_num export.json parcels)" "$steps" log.liggghts
+echo "LIGGGHTS: exit $rc, $steps steps, wall $wall s ($out/run.json)"
+if [ "$rc" -ne 0 ]; then
+    tail -20 log.liggghts >&2
+    exit "$rc"
+fi
+"$bin" profiles --from liggghts "$out"

@@ -1,0 +1,37 @@
+#!/usr/bin/env bash
+# Runs a settling case in OpenFOAM v1912 MPPICFoam (one core):
+#   scripts/run-mppic-settling.sh [CASE.toml] [OUTDIR] [export options...]
+# CASE defaults to cases/ci_settling_short.toml, OUTDIR to
+# runs/external/mppic-<case name>. Export options go to
+# `cpfd-compare export --code mppic` (e.g. --packing implicit, --end 0.1).
+# Writes OUTDIR/log.blockMesh, log.MPPICFoam, run.json (wall time, exit
+# code, cells, parcels, steps) and profiles.csv; exits with MPPICFoam's code.
+set -euo pipefail
+source "$(dirname "$0")/external-common.sh"
+case_file="${1:-$root/cases/ci_settling_short.toml}"
+name="$(basename "$case_file" .toml)"
+out="${2:-$root/runs/external/mppic-$name}"
+shift $(( $# > 2 ? 2 : $# ))
+bin="$(compare_bin)"
+command -v MPPICFoam >/dev/null || { echo "MPPICFoam not installed: run scripts/install-external.sh" >&2; exit 2; }
+# shellcheck source=/dev/null
+source "$root/scripts/openfoam-env.sh"
+rm -rf "$out"
+"$bin" export --code mppic "$case_file" "$out" "$@"
+cd "$out"
+blockMesh > log.blockMesh 2>&1 || { echo "blockMesh failed, see $out/log.blockMesh" >&2; exit 1; }
+t0=$(now)
+set +e
+MPPICFoam > log.MPPICFoam 2>&1
+rc=$?
+set -e
+t1=$(now)
+wall=$(elapsed "$t0" "$t1")
+steps=$(grep -c '^Time = ' log.MPPICFoam || true)
+write_run_json run.json mppic "$wall" "$rc" "$(json_num export.json cells)" "$(json_num export.json parcels)" "$steps" log.MPPICFoam
+echo "MPPICFoam: exit $rc, $steps steps, wall $wall s ($out/run.json)"
+if [ "$rc" -ne 0 ]; then
+    tail -20 log.MPPICFoam >&2
+    exit "$rc"
+fi
+"$bin" profiles --from openfoam "$out"
