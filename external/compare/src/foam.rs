@@ -179,7 +179,10 @@ impl Parser<'_> {
 /// atoms (a number or a parenthesised group of numbers), flattened: a scalar
 /// field has 1 atom of 1 number, a vector field 1 atom of 3 numbers, the
 /// legacy `positions` file 2 atoms `(x y z) celli` of 4 numbers.
-pub fn parse_list(text: &str, atoms_per_entry: usize) -> std::result::Result<Vec<Vec<f64>>, String> {
+pub fn parse_list(
+    text: &str,
+    atoms_per_entry: usize,
+) -> std::result::Result<Vec<Vec<f64>>, String> {
     let toks = tokenize(&strip_comments(text));
     let mut p = Parser {
         toks: &toks,
@@ -215,7 +218,9 @@ pub fn parse_list(text: &str, atoms_per_entry: usize) -> std::result::Result<Vec
             }
             Ok(out)
         }
-        t => Err(format!("expected `(` or `{{` after the list size, found {t:?}")),
+        t => Err(format!(
+            "expected `(` or `{{` after the list size, found {t:?}"
+        )),
     }
 }
 

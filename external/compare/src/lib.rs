@@ -3,6 +3,9 @@
 //! ([`liggghts`]) — and reads their results back into the common
 //! `profiles.csv` ([`profiles`]).
 
+// Loops over the three axes index several arrays at once; clearer as indices.
+#![allow(clippy::needless_range_loop)]
+
 pub mod error;
 pub mod foam;
 pub mod liggghts;

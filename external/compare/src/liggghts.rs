@@ -154,7 +154,8 @@ pub fn atom_types(scene: &Scene, classes: usize) -> Vec<AtomType> {
             let (v, gamma) = match &scene.fluid {
                 Some(f) => {
                     let v = terminal_velocity(d_mid, sp.density, f.density, f.viscosity, g);
-                    let w = (sp.density - f.density) * g * std::f64::consts::PI / 6.0 * d_mid.powi(3);
+                    let w =
+                        (sp.density - f.density) * g * std::f64::consts::PI / 6.0 * d_mid.powi(3);
                     let gamma = if v != 0.0 {
                         w / v
                     } else {
@@ -241,7 +242,8 @@ fn place(scene: &Scene, slab: &Slab, gaxis: usize, types: &[AtomType]) -> Result
             continue;
         }
         let vol: f64 = (0..3).map(|a| hi[a] - lo[a]).product();
-        let n = (f.volume_fraction * vol / mean_particle_volume(&samplers[f.species])).round() as usize;
+        let n =
+            (f.volume_fraction * vol / mean_particle_volume(&samplers[f.species])).round() as usize;
         for _ in 0..n {
             todo.push((fi, f.species, samplers[f.species].sample(rng.gen::<f64>())));
         }
@@ -265,8 +267,16 @@ fn place(scene: &Scene, slab: &Slab, gaxis: usize, types: &[AtomType]) -> Result
             for a in 0..3 {
                 // Keep a radius off walls; periodic sides need no margin.
                 let m = |side: usize| {
-                    let at_wall = if side == 0 { blo[a] <= slab.lo[a] } else { bhi[a] >= slab.hi[a] };
-                    if !slab.periodic[a] && at_wall { r * 1.001 } else { 0.0 }
+                    let at_wall = if side == 0 {
+                        blo[a] <= slab.lo[a]
+                    } else {
+                        bhi[a] >= slab.hi[a]
+                    };
+                    if !slab.periodic[a] && at_wall {
+                        r * 1.001
+                    } else {
+                        0.0
+                    }
                 };
                 let (l, h) = (blo[a] + m(0), bhi[a] - m(1));
                 if h <= l {
@@ -361,9 +371,9 @@ pub fn export(scene: &Scene, out: &Path, opt: &Options) -> Result<ExportMeta> {
         .fold(0.0f64, f64::max);
     let trans: Vec<usize> = (0..3).filter(|&a| a != gaxis).collect();
     let mut w = (opt.target_particles as f64 / n_full).sqrt().min(1.0);
-    // At least 6 of the largest particles across the slab.
+    // At least 5 of the largest particles across the slab.
     for &a in &trans {
-        w = w.max((6.0 * dmax / g.size[a]).min(1.0));
+        w = w.max((5.0 * dmax / g.size[a]).min(1.0));
     }
     let full = w >= 1.0;
     let mut slab = Slab {
@@ -393,7 +403,7 @@ pub fn export(scene: &Scene, out: &Path, opt: &Options) -> Result<ExportMeta> {
             tau_min = tau_min.min(s.density * dmin * dmin / (18.0 * f.viscosity));
         }
     }
-    let dt = opt
+    let dt_max = opt
         .dt
         .unwrap_or((opt.rayleigh_fraction * dt_ray).min(0.2 * tau_min));
     let end = opt.end.unwrap_or(scene.time.end);
@@ -402,8 +412,11 @@ pub fn export(scene: &Scene, out: &Path, opt: &Options) -> Result<ExportMeta> {
         .or(scene.output.interval)
         .unwrap_or(end)
         .min(end);
+    // Δt ≤ dt_max dividing the write interval, so that dumps fall on the
+    // output times and the last one on the end time.
+    let every = ((write_interval / dt_max) * (1.0 - 1e-12)).ceil().max(1.0) as u64;
+    let dt = write_interval / every as f64;
     let steps = (end / dt).round() as u64;
-    let every = ((write_interval / dt).round() as u64).max(1);
 
     let area: f64 = trans.iter().map(|&a| slab.hi[a] - slab.lo[a]).product();
     let mut notes = vec![
@@ -504,7 +517,14 @@ fn data_file(scene: &Scene, slab: &Slab, p: &[Particle], ntypes: usize) -> Strin
         ntypes
     );
     for a in 0..3 {
-        let _ = writeln!(s, "{} {} {}lo {}hi", num(slab.lo[a]), num(slab.hi[a]), AXES[a], AXES[a]);
+        let _ = writeln!(
+            s,
+            "{} {} {}lo {}hi",
+            num(slab.lo[a]),
+            num(slab.hi[a]),
+            AXES[a],
+            AXES[a]
+        );
     }
     s.push_str("\nAtoms\n\n");
     for (i, q) in p.iter().enumerate() {
@@ -555,7 +575,9 @@ fn input_script(
     for n in notes {
         let _ = writeln!(s, "# * {n}");
     }
-    let bc: Vec<&str> = (0..3).map(|a| if slab.periodic[a] { "p" } else { "f" }).collect();
+    let bc: Vec<&str> = (0..3)
+        .map(|a| if slab.periodic[a] { "p" } else { "f" })
+        .collect();
     let dmax = scene
         .species
         .iter()
@@ -601,7 +623,12 @@ fn input_script(
     }
     let gv = scene.gravity;
     let gmag = (gv[0] * gv[0] + gv[1] * gv[1] + gv[2] * gv[2]).sqrt();
-    let dir = format!("{} {} {}", num(gv[0] / gmag), num(gv[1] / gmag), num(gv[2] / gmag));
+    let dir = format!(
+        "{} {} {}",
+        num(gv[0] / gmag),
+        num(gv[1] / gmag),
+        num(gv[2] / gmag)
+    );
     s.push('\n');
     for (si, sp) in scene.species.iter().enumerate() {
         let list: Vec<String> = (0..nt)
@@ -691,7 +718,10 @@ pub fn parse_dump(
                 if f.len() < cols.len() {
                     return Err(format!("short atom row `{row}`"));
                 }
-                let p = |i: usize| f[i].parse::<f64>().map_err(|_| format!("bad number `{}`", f[i]));
+                let p = |i: usize| {
+                    f[i].parse::<f64>()
+                        .map_err(|_| format!("bad number `{}`", f[i]))
+                };
                 let r = p(ir)?;
                 let ty = (p(it)? as usize).saturating_sub(1);
                 out.push(Carrier {

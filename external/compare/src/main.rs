@@ -6,7 +6,11 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(name = "cpfd-compare", version, about = "Cross-code checks for cpfd (MPPICFoam, LIGGGHTS)")]
+#[command(
+    name = "cpfd-compare",
+    version,
+    about = "Cross-code checks for cpfd (MPPICFoam, LIGGGHTS)"
+)]
 struct Cli {
     #[command(subcommand)]
     cmd: Cmd,
@@ -134,7 +138,11 @@ fn run(cli: Cli) -> Result<(), String> {
                 outdir.display(),
                 meta.cells,
                 meta.parcels,
-                if meta.code == "mppic" { "parcels" } else { "particles" },
+                if meta.code == "mppic" {
+                    "parcels"
+                } else {
+                    "particles"
+                },
                 meta.dt,
                 meta.steps
             );

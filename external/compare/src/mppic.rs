@@ -169,14 +169,30 @@ pub fn export(scene: &Scene, out: &Path, opt: &Options) -> Result<ExportMeta> {
             .map(|&x| format!("{} {}", vec3(x), cell_of(x)))
             .collect(),
     )?;
-    field("vectorField", "U", parcels.vel.iter().map(|&v| vec3(v)).collect())?;
+    field(
+        "vectorField",
+        "U",
+        parcels.vel.iter().map(|&v| vec3(v)).collect(),
+    )?;
     let zero_v = vec!["(0 0 0)".to_string(); np];
     field("vectorField", "UTurb", zero_v.clone())?;
     field("vectorField", "UCorrect", zero_v)?;
-    field("scalarField", "d", parcels.diameter.iter().map(|&d| num(d)).collect())?;
-    field("scalarField", "dTarget", parcels.diameter.iter().map(|&d| num(d)).collect())?;
+    field(
+        "scalarField",
+        "d",
+        parcels.diameter.iter().map(|&d| num(d)).collect(),
+    )?;
+    field(
+        "scalarField",
+        "dTarget",
+        parcels.diameter.iter().map(|&d| num(d)).collect(),
+    )?;
     field("scalarField", "rho", rho.iter().map(|&r| num(r)).collect())?;
-    field("scalarField", "nParticle", parcels.np.iter().map(|&n| num(n)).collect())?;
+    field(
+        "scalarField",
+        "nParticle",
+        parcels.np.iter().map(|&n| num(n)).collect(),
+    )?;
     field("scalarField", "age", vec!["0".into(); np])?;
     field("scalarField", "tTurb", vec!["0".into(); np])?;
     field("labelField", "active", vec!["1".into(); np])?;
@@ -186,7 +202,11 @@ pub fn export(scene: &Scene, out: &Path, opt: &Options) -> Result<ExportMeta> {
         parcels.species.iter().map(|s| s.to_string()).collect(),
     )?;
     field("labelField", "origProcId", vec!["0".into(); np])?;
-    field("labelField", "origId", (0..np).map(|i| i.to_string()).collect())?;
+    field(
+        "labelField",
+        "origId",
+        (0..np).map(|i| i.to_string()).collect(),
+    )?;
     let uloc = format!("0/uniform/lagrangian/{CLOUD}");
     w(
         &format!("{uloc}/cloudProperties"),
@@ -370,7 +390,11 @@ fn u_field(scene: &Scene, f: &FluidSpec) -> String {
                     )
                 }
             };
-            let _ = write!(s, "    {}\n    {{\n        {bc}\n    }}\n", patch_name(a, side));
+            let _ = write!(
+                s,
+                "    {}\n    {{\n        {bc}\n    }}\n",
+                patch_name(a, side)
+            );
         }
     }
     s.push_str("}\n");
@@ -395,7 +419,11 @@ fn p_field(scene: &Scene, f: &FluidSpec) -> String {
                     num(pressure / f.density)
                 ),
             };
-            let _ = write!(s, "    {}\n    {{\n        {bc}\n    }}\n", patch_name(a, side));
+            let _ = write!(
+                s,
+                "    {}\n    {{\n        {bc}\n    }}\n",
+                patch_name(a, side)
+            );
         }
     }
     s.push_str("}\n");
@@ -432,7 +460,10 @@ fn cloud_properties(scene: &Scene, packing: Packing, notes: &mut Vec<String>) ->
         num(scene.species[0].density)
     );
     s.push_str("subModels\n{\n    particleForces\n    {\n        WenYuDrag\n        {\n");
-    let _ = write!(s, "            alphac alpha.{PHASE};\n        }}\n        gravity;\n    }}\n\n");
+    let _ = write!(
+        s,
+        "            alphac alpha.{PHASE};\n        }}\n        gravity;\n    }}\n\n"
+    );
     s.push_str(
         "    // The initial parcels are read from 0/lagrangian/kinematicCloud.\n    injectionModels\n    {\n    }\n\n    \
          dispersionModel none;\n\n    patchInteractionModel localInteraction;\n\n    localInteractionCoeffs\n    {\n        patches\n        (\n",
@@ -445,7 +476,11 @@ fn cloud_properties(scene: &Scene, packing: Packing, notes: &mut Vec<String>) ->
                 Boundary::Periodic => continue,
                 Boundary::PressureOutlet { .. } => "type escape;".to_string(),
                 Boundary::Wall | Boundary::VelocityInlet { .. } => {
-                    format!("type rebound;\n                e    {};\n                mu   {};", num(e), num(mu))
+                    format!(
+                        "type rebound;\n                e    {};\n                mu   {};",
+                        num(e),
+                        num(mu)
+                    )
                 }
             };
             let _ = write!(
