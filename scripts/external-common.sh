@@ -13,22 +13,40 @@ compare_bin() {
 json_num() {
     sed -n "s/^ *\"$2\": *\([-0-9.eE+]*\),*$/\1/p" "$1" | head -1
 }
-# write_run_json OUT CODE WALL RC CELLS PARCELS STEPS LOG
+# write_run_json OUT CODE WALL CPU RC CELLS PARCELS STEPS LOG
 write_run_json() {
-    cat > "$1" <<JSON
+    local out=$1 code=$2 wall=$3 cpu=$4
+    shift 4
+    cat > "$out" <<JSON
 {
-  "code": "$2",
-  "wall_time_s": $3,
-  "exit_code": $4,
+  "code": "$code",
+  "wall_time_s": $wall,
+  "cpu_time_s": $cpu,
+  "exit_code": $1,
   "cores": 1,
-  "cells": $5,
-  "parcels": $6,
-  "steps": $7,
-  "log": "$8",
+  "cells": $2,
+  "parcels": $3,
+  "steps": $4,
+  "log": "$5",
+  "load_average": "$(cut -d' ' -f1-3 /proc/loadavg)",
   "host_cores": $(nproc),
   "date": "$(date -u +%Y-%m-%dT%H:%M:%SZ)"
 }
 JSON
 }
-now() { date +%s.%N; }
-elapsed() { awk -v a="$1" -v b="$2" 'BEGIN { printf "%.3f", b - a }'; }
+# timed FILE CMD...: runs CMD (its own redirections inside), writes
+# "wall cpu" seconds to FILE (cpu = user + sys of the command and its
+# children; on a shared machine wall also counts waiting for a core) and
+# returns CMD's exit code.
+timed() {
+    local file=$1 rc
+    shift
+    local TIMEFORMAT='%R %U %S'
+    set +e
+    { time "$@" ; } 2> "$file.raw"
+    rc=$?
+    set -e
+    awk '{ printf "%.3f %.3f\n", $1, $2 + $3 }' "$file.raw" > "$file"
+    rm -f "$file.raw"
+    return $rc
+}

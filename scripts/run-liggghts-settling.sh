@@ -17,16 +17,12 @@ command -v liggghts >/dev/null || { echo "liggghts not installed: run scripts/in
 rm -rf "$out"
 "$bin" export --code liggghts "$case_file" "$out" "$@"
 cd "$out"
-t0=$(now)
-set +e
-liggghts -in in.liggghts -log log.liggghts -screen none -nocite
-rc=$?
-set -e
-t1=$(now)
-wall=$(elapsed "$t0" "$t1")
+rc=0
+timed time.txt liggghts -in in.liggghts -log log.liggghts -screen none -nocite || rc=$?
+read -r wall cpu < time.txt
 steps=$(json_num export.json steps)
-write_run_json run.json liggghts "$wall" "$rc" 0 "$(json_num export.json parcels)" "$steps" log.liggghts
-echo "LIGGGHTS: exit $rc, $steps steps, wall $wall s ($out/run.json)"
+write_run_json run.json liggghts "$wall" "$cpu" "$rc" 0 "$(json_num export.json parcels)" "$steps" log.liggghts
+echo "LIGGGHTS: exit $rc, $steps steps, wall $wall s, cpu $cpu s ($out/run.json)"
 if [ "$rc" -ne 0 ]; then
     tail -20 log.liggghts >&2
     exit "$rc"

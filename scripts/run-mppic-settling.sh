@@ -20,16 +20,12 @@ rm -rf "$out"
 "$bin" export --code mppic "$case_file" "$out" "$@"
 cd "$out"
 blockMesh > log.blockMesh 2>&1 || { echo "blockMesh failed, see $out/log.blockMesh" >&2; exit 1; }
-t0=$(now)
-set +e
-MPPICFoam > log.MPPICFoam 2>&1
-rc=$?
-set -e
-t1=$(now)
-wall=$(elapsed "$t0" "$t1")
+rc=0
+timed time.txt bash -c 'exec MPPICFoam > log.MPPICFoam 2>&1' || rc=$?
+read -r wall cpu < time.txt
 steps=$(grep -c '^Time = ' log.MPPICFoam || true)
-write_run_json run.json mppic "$wall" "$rc" "$(json_num export.json cells)" "$(json_num export.json parcels)" "$steps" log.MPPICFoam
-echo "MPPICFoam: exit $rc, $steps steps, wall $wall s ($out/run.json)"
+write_run_json run.json mppic "$wall" "$cpu" "$rc" "$(json_num export.json cells)" "$(json_num export.json parcels)" "$steps" log.MPPICFoam
+echo "MPPICFoam: exit $rc, $steps steps, wall $wall s, cpu $cpu s ($out/run.json)"
 if [ "$rc" -ne 0 ]; then
     tail -20 log.MPPICFoam >&2
     exit "$rc"

@@ -407,11 +407,7 @@ pub fn export(scene: &Scene, out: &Path, opt: &Options) -> Result<ExportMeta> {
         .dt
         .unwrap_or((opt.rayleigh_fraction * dt_ray).min(0.2 * tau_min));
     let end = opt.end.unwrap_or(scene.time.end);
-    let write_interval = opt
-        .write_interval
-        .or(scene.output.interval)
-        .unwrap_or(end)
-        .min(end);
+    let write_interval = scene_util::write_interval(scene, end, opt.write_interval);
     // Δt ≤ dt_max dividing the write interval, so that dumps fall on the
     // output times and the last one on the end time.
     let every = ((write_interval / dt_max) * (1.0 - 1e-12)).ceil().max(1.0) as u64;
@@ -591,6 +587,10 @@ fn input_script(
         bc[0], bc[1], bc[2],
         num(0.5 * dmax)
     );
+    if m.youngs < 5e6 {
+        // LIGGGHTS refuses E < 5 MPa in SI units unless told.
+        s.push_str("soft_particles  yes\n");
+    }
     let per_type = |v: f64| vec![num(v); nt].join(" ");
     let per_pair = |v: f64| vec![num(v); nt * nt].join(" ");
     let _ = write!(

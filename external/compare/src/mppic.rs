@@ -76,11 +76,7 @@ pub fn export(scene: &Scene, out: &Path, opt: &Options) -> Result<ExportMeta> {
     let (gaxis, _) = scene_util::gravity_axis(scene, CODE)?;
     let dt = opt.dt.unwrap_or(scene.time.max_dt);
     let end = opt.end.unwrap_or(scene.time.end);
-    let write_interval = opt
-        .write_interval
-        .or(scene.output.interval)
-        .unwrap_or(end)
-        .min(end);
+    let write_interval = scene_util::write_interval(scene, end, opt.write_interval);
     let steps = (end / dt).round() as u64;
     let mut notes = vec![
         format!(

@@ -83,3 +83,11 @@ pub fn cross_section(scene: &Scene, axis: usize) -> f64 {
 
 /// Axis names for messages and patch names.
 pub const AXES: [char; 3] = ['x', 'y', 'z'];
+
+/// The output interval the exports use: the case's (or the override), made
+/// to divide the end time so that the end time is an output time.
+pub fn write_interval(scene: &Scene, end: f64, over: Option<f64>) -> f64 {
+    let wi = over.or(scene.output.interval).unwrap_or(end).min(end);
+    let n = (end / wi * (1.0 - 1e-9)).ceil().max(1.0);
+    end / n
+}
