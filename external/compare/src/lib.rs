@@ -13,5 +13,6 @@ pub mod meta;
 pub mod mppic;
 pub mod profiles;
 pub mod scene_util;
+pub mod twofluid;
 
 pub use error::{Error, Result};

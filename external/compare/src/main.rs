@@ -1,7 +1,7 @@
 //! `cpfd-compare`: exports cpfd cases to other codes and reads their results.
 
 use clap::{Parser, Subcommand, ValueEnum};
-use compare::{liggghts, mppic, profiles};
+use compare::{liggghts, mppic, profiles, twofluid};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -22,14 +22,17 @@ enum Code {
     Mppic,
     /// LIGGGHTS 3.8 DEM with the liquid as external forces.
     Liggghts,
-    /// OpenFOAM multiphaseEulerFoam (not written yet).
+    /// OpenFOAM v1912 multiphaseEulerFoam (liquid + one phase per species).
     TwoFluid,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
 enum From {
+    /// MPPICFoam lagrangian time folders.
     Openfoam,
     Liggghts,
+    /// multiphaseEulerFoam phase fractions.
+    TwoFluid,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -124,11 +127,16 @@ fn run(cli: Cli) -> Result<(), String> {
                     }
                     liggghts::export(&scene, &outdir, &o)
                 }
-                Code::TwoFluid => {
-                    return Err(
-                        "export --code two-fluid (multiphaseEulerFoam) is not written yet".into(),
-                    )
-                }
+                Code::TwoFluid => twofluid::export(
+                    &scene,
+                    &outdir,
+                    &twofluid::Options {
+                        dt,
+                        end,
+                        write_interval,
+                        case_file,
+                    },
+                ),
             }
             .map_err(|e| e.to_string())?;
             println!(
@@ -155,6 +163,7 @@ fn run(cli: Cli) -> Result<(), String> {
             let rows = match from {
                 From::Openfoam => mppic::profiles(&rundir),
                 From::Liggghts => liggghts::profiles(&rundir),
+                From::TwoFluid => twofluid::profiles(&rundir),
             }
             .map_err(|e| e.to_string())?;
             let out = out.unwrap_or_else(|| rundir.join("profiles.csv"));

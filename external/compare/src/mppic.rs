@@ -253,7 +253,7 @@ fn readme(meta: &ExportMeta) -> String {
     s
 }
 
-fn block_mesh_dict(scene: &Scene) -> String {
+pub(crate) fn block_mesh_dict(scene: &Scene) -> String {
     let g = &scene.grid;
     let lo = g.origin;
     let hi = [lo[0] + g.size[0], lo[1] + g.size[1], lo[2] + g.size[2]];

@@ -254,3 +254,37 @@ fn unsupported_scenes_are_refused_with_a_reason() {
     let e = liggghts::export(&scene, dir.path(), &Default::default()).unwrap_err();
     assert!(e.to_string().contains("gravity"), "{e}");
 }
+
+#[test]
+fn two_fluid_runs_the_bimodal_case_for_a_few_steps() {
+    let scene = load(BIMODAL);
+    let dir = tempfile::tempdir().unwrap();
+    let opt = compare::twofluid::Options {
+        end: Some(0.02),
+        write_interval: Some(0.01),
+        ..Default::default()
+    };
+    let meta = compare::twofluid::export(&scene, dir.path(), &opt).unwrap();
+    assert_eq!(meta.cells, 160);
+    // The initial phase fractions are the fills'.
+    let rows0 = compare::twofluid::profiles(dir.path()).unwrap();
+    assert_eq!(rows0.len(), 2 * 40);
+    for r in &rows0 {
+        let want = [0.03, 0.01][r.species];
+        assert!((r.volume_fraction - want).abs() < 1e-12, "{r:?}");
+    }
+    if !installed("multiphaseEulerFoam") {
+        return;
+    }
+    let (ok, log) = sh(dir.path(), "blockMesh && multiphaseEulerFoam");
+    assert!(ok, "multiphaseEulerFoam failed:\n{log}");
+    let rows = compare::twofluid::profiles(dir.path()).unwrap();
+    let mut times: Vec<f64> = rows.iter().map(|r| r.time).collect();
+    times.dedup();
+    assert_eq!(times, vec![0.0, 0.01, 0.02]);
+    for s in 0..2 {
+        let v0 = total_volume(&rows, &meta, 0.0, s);
+        let v1 = total_volume(&rows, &meta, 0.02, s);
+        assert!((v1 / v0 - 1.0).abs() < 1e-4, "species {s}: {v0} → {v1}");
+    }
+}
