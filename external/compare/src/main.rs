@@ -139,18 +139,17 @@ fn run(cli: Cli) -> Result<(), String> {
                 ),
             }
             .map_err(|e| e.to_string())?;
+            let what = match meta.code.as_str() {
+                "mppic" => format!("{} parcels", meta.parcels),
+                "liggghts" => format!("{} particles", meta.parcels),
+                _ => "Eulerian phases".to_string(),
+            };
             println!(
-                "wrote {} input for `{}` to {}: {} cells, {} {}, dt {} s, {} steps",
+                "wrote {} input for `{}` to {}: {} cells, {what}, dt {} s, {} steps",
                 meta.code,
                 meta.case_name,
                 outdir.display(),
                 meta.cells,
-                meta.parcels,
-                if meta.code == "mppic" {
-                    "parcels"
-                } else {
-                    "particles"
-                },
                 meta.dt,
                 meta.steps
             );
