@@ -3,7 +3,7 @@
 #   scripts/run-mppic-settling.sh [CASE.toml] [OUTDIR] [export options...]
 # CASE defaults to cases/ci_settling_short.toml, OUTDIR to
 # runs/external/mppic-<case name>. Export options go to
-# `cpfd-compare export --code mppic` (e.g. --packing implicit, --end 0.1).
+# `cpfd-compare export --code mppic` (e.g. --packing explicit --explicit-e 0.5, --end 0.1).
 # Writes OUTDIR/log.blockMesh, log.MPPICFoam, run.json (wall time, exit
 # code, cells, parcels, steps) and profiles.csv; exits with MPPICFoam's code.
 set -euo pipefail

@@ -148,12 +148,18 @@ impl Column {
     }
 
     /// Volume fraction of each component at `heights` [m] (linear between
-    /// cell centres, constant beyond the end centres): `result[component][height]`.
+    /// cell centres, constant beyond the end centres; zero above the column and
+    /// below its floor): `result[component][height]`.
     pub fn profile(&self, heights: &[f64]) -> Vec<Vec<f64>> {
         let n = self.components.len();
         let dz = self.height / self.cells as f64;
         let mut out = vec![vec![0.0; heights.len()]; n];
         for (iz, &z) in heights.iter().enumerate() {
+            // Above the column (the liquid over the initial suspension) and
+            // below its floor there are no particles.
+            if z > self.height || z < 0.0 {
+                continue;
+            }
             let x = (z / dz - 0.5).clamp(0.0, (self.cells - 1) as f64);
             let i = (x.floor() as usize).min(self.cells.saturating_sub(2));
             let t = if self.cells > 1 { x - i as f64 } else { 0.0 };

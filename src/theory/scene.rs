@@ -69,3 +69,115 @@ pub fn column_for_scene(scene: &Scene, sub_classes: usize, cells: usize) -> Resu
         cells,
     ))
 }
+
+/// Fitted fall speeds of a run's fronts and of the theory's, measured alike.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrontComparison {
+    pub run_upper: super::interfaces::SpeedFit,
+    pub theory_upper: super::interfaces::SpeedFit,
+    pub run_lower: Option<super::interfaces::SpeedFit>,
+    pub theory_lower: Option<super::interfaces::SpeedFit>,
+}
+
+/// Compares a run's interface heights (as the scene's `interfaces` monitor
+/// wrote them at `times`; `NaN` where not found) with the theory of the same
+/// scene, on the monitor's heights, with the monitor's rule, fitted over
+/// 10–70 % of the drop from the fill height to the final sediment height.
+pub fn compare_fronts(
+    scene: &Scene,
+    times: &[f64],
+    upper: &[f64],
+    lower: Option<&[f64]>,
+) -> Result<FrontComparison, String> {
+    use super::interfaces::{fit_speed, line_heights, track_front, Rule, Window};
+    use crate::scene::MonitorKind;
+    let (small, large, points, p_small, p_large) = scene
+        .monitors
+        .iter()
+        .find_map(|m| match m.kind {
+            MonitorKind::Interfaces {
+                small,
+                large,
+                points,
+                plateau_small,
+                plateau_large,
+                ..
+            } => Some((small, large, points, plateau_small, plateau_large)),
+            _ => None,
+        })
+        .ok_or("the case has no `interfaces` monitor")?;
+    let theta_cp = scene.stress.ok_or("no [stress]")?.theta_cp;
+    let mut col = column_for_scene(scene, SUB_CLASSES, CELLS)?;
+    let g = &scene.grid;
+    let z = line_heights(g.origin[2], g.origin[2] + g.size[2], points);
+    let mut prof_small = Vec::with_capacity(times.len());
+    let mut prof_large = Vec::with_capacity(times.len());
+    for &t in times {
+        col.advance_to(t);
+        prof_small.push(col.species_profile(&z, Some(small)));
+        if let Some(l) = large {
+            prof_large.push(col.species_profile(&z, Some(l)));
+        }
+    }
+    let h0 = col_height(scene);
+    let window = Window::Drop {
+        from: 0.1,
+        to: 0.7,
+        bottom: (p_small + p_large) * h0 / theta_cp + g.origin[2],
+    };
+    let finite = |t: &[f64], z: &[f64]| -> (Vec<f64>, Vec<f64>) {
+        t.iter()
+            .zip(z)
+            .filter(|(_, z)| z.is_finite())
+            .map(|(t, z)| (*t, *z))
+            .unzip()
+    };
+    let fit = |t: &[f64], z: &[f64], what: &str| {
+        let (t, z) = finite(t, z);
+        fit_speed(&t, &z, window).ok_or(format!("no fit of the {what}"))
+    };
+    let mut it = prof_small.iter();
+    let (tu, zu) = track_front(
+        times,
+        &z,
+        |_| it.next().unwrap().clone(),
+        &Rule::given(p_small),
+    );
+    let theory_upper = fit(&tu, &zu, "theory's upper front")?;
+    let run_upper = fit(times, upper, "run's upper front")?;
+    let (run_lower, theory_lower) = match (large, lower) {
+        (Some(_), Some(lower)) => {
+            let mut it = prof_large.iter();
+            let (tl, zl) = track_front(
+                times,
+                &z,
+                |_| it.next().unwrap().clone(),
+                &Rule::given(p_large),
+            );
+            (
+                Some(fit(times, lower, "run's lower front")?),
+                Some(fit(&tl, &zl, "theory's lower front")?),
+            )
+        }
+        _ => (None, None),
+    };
+    Ok(FrontComparison {
+        run_upper,
+        theory_upper,
+        run_lower,
+        theory_lower,
+    })
+}
+
+/// Height of the initial suspension above the floor [m] (the fills' top).
+fn col_height(scene: &Scene) -> f64 {
+    let floor = scene.grid.origin[2];
+    scene
+        .fills
+        .iter()
+        .map(|f| {
+            let Region::Box { max, .. } = f.region;
+            max[2].min(floor + scene.grid.size[2]) - floor
+        })
+        .fold(0.0, f64::max)
+}

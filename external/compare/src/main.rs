@@ -61,8 +61,12 @@ enum Cmd {
         #[arg(long)]
         write_interval: Option<f64>,
         /// MPPICFoam packing model.
-        #[arg(long, value_enum, default_value = "explicit")]
+        #[arg(long, value_enum, default_value = "implicit")]
         packing: PackingArg,
+        /// MPPICFoam explicit packing: the factor e of its relative
+        /// correction limiter (cpfd's own stress needs none).
+        #[arg(long, default_value_t = 0.5)]
+        explicit_e: f64,
         /// LIGGGHTS: about how many particles the simulated slab holds.
         #[arg(long, default_value_t = 3000)]
         particles: usize,
@@ -93,6 +97,7 @@ fn run(cli: Cli) -> Result<(), String> {
             dt,
             write_interval,
             packing,
+            explicit_e,
             particles,
             youngs,
         } => {
@@ -104,7 +109,7 @@ fn run(cli: Cli) -> Result<(), String> {
                     &outdir,
                     &mppic::Options {
                         packing: match packing {
-                            PackingArg::Explicit => mppic::Packing::Explicit,
+                            PackingArg::Explicit => mppic::Packing::Explicit { e: explicit_e },
                             PackingArg::Implicit => mppic::Packing::Implicit,
                         },
                         dt,

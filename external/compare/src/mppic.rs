@@ -38,13 +38,15 @@ pub const PHASE: &str = "fluid";
 pub const CLOUD: &str = "kinematicCloud";
 
 /// Which MPPICFoam packing model carries the particle normal stress.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub enum Packing {
     /// Stress correction on the parcels, limited against the mean solids
-    /// velocity (the method of this project).
+    /// velocity with the restitution-like factor `e` (OpenFOAM's
+    /// `correctionLimitingMethod relative`).
+    Explicit { e: f64 },
+    /// The volume-fraction diffusion equation on the mesh: the closest to
+    /// this project's implicit stress, hence the default.
     #[default]
-    Explicit,
-    /// The volume-fraction diffusion equation on the mesh.
     Implicit,
 }
 
@@ -493,18 +495,18 @@ fn cloud_properties(scene: &Scene, packing: Packing, notes: &mut Vec<String>) ->
             notes.push("no [stress] in the case: packingModel none".into());
         }
         Some(st) => match packing {
-            Packing::Explicit => {
+            Packing::Explicit { e } => {
                 let _ = write!(
                     s,
                     "    packingModel explicit;\n\n    explicitCoeffs\n    {{\n{}        correctionLimitingMethod\n        {{\n            \
                      type relative;\n            e {};\n        }}\n    }}\n",
                     stress_model(st),
-                    num(st.restitution)
+                    num(e)
                 );
                 notes.push(format!(
                     "packing: explicit, Harris–Crighton Ps {} Pa, β {}, θcp {}, ε {}; correction limited relative to the mean \
-                     solids velocity with e = {}",
-                    num(st.ps), num(st.beta), num(st.theta_cp), num(st.epsilon), num(st.restitution)
+                     solids velocity with e = {} (an export option: cpfd's stress is implicit and has no limiter)",
+                    num(st.ps), num(st.beta), num(st.theta_cp), num(st.epsilon), num(e)
                 ));
             }
             Packing::Implicit => {
@@ -516,9 +518,9 @@ fn cloud_properties(scene: &Scene, packing: Packing, notes: &mut Vec<String>) ->
                     stress_model(st)
                 );
                 notes.push(format!(
-                    "packing: implicit (θp diffusion equation), Harris–Crighton Ps {} Pa, β {}, θcp {}, ε {}; the case's \
-                     limiter e = {} has no counterpart there",
-                    num(st.ps), num(st.beta), num(st.theta_cp), num(st.epsilon), num(st.restitution)
+                    "packing: implicit (θp diffusion equation, as cpfd's implicit stress), Harris–Crighton Ps {} Pa, β {}, \
+                     θcp {}, ε {}",
+                    num(st.ps), num(st.beta), num(st.theta_cp), num(st.epsilon)
                 ));
             }
         },

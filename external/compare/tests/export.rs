@@ -80,14 +80,12 @@ fn mppic_initial_parcels_are_cpfds_own() {
     for key in [
         "WenYuDrag",
         "gravity;",
-        "packingModel explicit;",
+        "packingModel implicit;",
         "type HarrisCrighton;",
         "alphaPacked 0.6;",
         "pSolid 10;",
         "beta 3;",
         "eps 1e-7;",
-        "type relative;",
-        "e 0.5;",
         "type escape;",
     ] {
         assert!(text.contains(key), "kinematicCloudProperties lacks `{key}`");
