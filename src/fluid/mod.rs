@@ -71,9 +71,8 @@ pub struct Fluid {
     pub u: [Vec<f64>; 3],
     /// Cell pressure [Pa].
     pub p: Vec<f64>,
-    /// Cell fluid fraction, now and at the previous step.
+    /// Cell fluid fraction.
     pub theta_f: Vec<f64>,
-    pub theta_f_old: Vec<f64>,
     /// Face fluid fraction, now and at the previous step.
     pub theta_ff: [Vec<f64>; 3],
     pub theta_ff_old: [Vec<f64>; 3],
@@ -81,6 +80,15 @@ pub struct Fluid {
     pub beta: [Vec<f64>; 3],
     /// Explicit parcel source per face [N/m³], set by the parcels.
     pub src: [Vec<f64>; 3],
+    /// The solids volume flux through each face at the end of the step,
+    /// written as `solids_coef · u_f + solids_flux` in terms of the new fluid
+    /// velocity (the implicit parcel update E6 is linear in it), set by the
+    /// parcels: `solids_coef` = Σ w Vp Δt D'/Ω [-], `solids_flux` =
+    /// Σ w Vp (1 − Δt D')(up + Δt a)/Ω [m/s]. The pressure correction makes
+    /// the *mixture* volume flux divergence-free with them, so the fluid
+    /// sees this step's parcel motion rather than the previous step's.
+    pub solids_coef: [Vec<f64>; 3],
+    pub solids_flux: [Vec<f64>; 3],
     /// Pressure gradient at faces [Pa/m] (kept for the parcels).
     pub grad_p: [Vec<f64>; 3],
     uhat: [Vec<f64>; 3],
@@ -99,9 +107,6 @@ pub struct Fluid {
     pub last_residual: f64,
     /// Wall time of the last pressure solve [s].
     pub pressure_seconds_last: f64,
-    /// Time over which θf changed from `theta_f_old` to `theta_f`: the Δt of
-    /// the parcel move that caused the change (set by the solver) [s].
-    pub dt_theta: f64,
 }
 
 /// Is face `i` (along its own axis, 0..=n) an unknown of the fluid solve?
@@ -153,11 +158,12 @@ impl Fluid {
             u: faces(0.0),
             p: vec![0.0; nc],
             theta_f: vec![1.0; nc],
-            theta_f_old: vec![1.0; nc],
             theta_ff: faces(1.0),
             theta_ff_old: faces(1.0),
             beta: faces(0.0),
             src: faces(0.0),
+            solids_coef: faces(0.0),
+            solids_flux: faces(0.0),
             grad_p: faces(0.0),
             uhat: faces(0.0),
             d: faces(0.0),
@@ -173,7 +179,6 @@ impl Fluid {
             last_iterations: 0,
             last_residual: 0.0,
             pressure_seconds_last: 0.0,
-            dt_theta: 0.0,
         };
         for a in 0..3 {
             for fi in 0..grid.nfaces(a) {
@@ -495,17 +500,11 @@ impl Fluid {
         grid: &Grid,
         dt: f64,
         gravity: Vec3,
-        cell_open: &[f64],
         face_open: &[Vec<f64>; 3],
         tol: f64,
         max_iter: usize,
     ) -> Result<(), FluidError> {
         let rho = self.rho;
-        let dt_theta = if self.dt_theta > 0.0 {
-            self.dt_theta
-        } else {
-            dt
-        };
         // Predictor.
         for a in 0..3 {
             let n = grid.n[a];
@@ -553,12 +552,15 @@ impl Fluid {
                 } else {
                     h
                 };
-                *k = area * face_open[a][f] * this.theta_ff[a][f].max(THETA_F_FLOOR) * this.d[a][f]
+                *k = area
+                    * face_open[a][f]
+                    * (this.theta_ff[a][f].max(THETA_F_FLOOR) + this.solids_coef[a][f])
+                    * this.d[a][f]
                     / dist;
             });
             self.kf[a] = kf;
         }
-        // Right-hand side: −(net outflow of û + Ω ∂θf/∂t).
+        // Right-hand side: −(net outflow of the mixture flux with û).
         {
             let mut rhs = std::mem::take(&mut self.rhs);
             let this = &*self;
@@ -576,15 +578,13 @@ impl Fluid {
                     let f_hi = grid.face(a, hi[0], hi[1], hi[2]);
                     let flux = |f: usize| {
                         area * face_open[a][f]
-                            * this.theta_ff[a][f].max(THETA_F_FLOOR)
-                            * this.uhat[a][f]
+                            * ((this.theta_ff[a][f].max(THETA_F_FLOOR) + this.solids_coef[a][f])
+                                * this.uhat[a][f]
+                                + this.solids_flux[a][f])
                     };
                     out += flux(f_hi) - flux(f_lo);
                 }
-                // θf changed by the parcels' move of the previous step, over its Δt.
-                let dtheta =
-                    (this.theta_f[c] - this.theta_f_old[c]) * vol * cell_open[c] / dt_theta;
-                *r = -(out + dtheta);
+                *r = -out;
             });
             self.rhs = rhs;
         }

@@ -213,9 +213,9 @@ impl Simulation {
             old_pos: Vec::new(),
             cell_dep: Deposit::new(nc, 1 + nsp),
             face_dep: [
-                Deposit::new(grid.nfaces(0), 2),
-                Deposit::new(grid.nfaces(1), 2),
-                Deposit::new(grid.nfaces(2), 2),
+                Deposit::new(grid.nfaces(0), 4),
+                Deposit::new(grid.nfaces(1), 4),
+                Deposit::new(grid.nfaces(2), 4),
             ],
             valid: FaceValidity { ends },
             grid,
@@ -261,7 +261,6 @@ impl Simulation {
         }
         // No spurious ∂θf/∂t at the first step.
         if let Some(f) = sim.fluid.as_mut() {
-            f.theta_f_old.copy_from_slice(&f.theta_f);
             for a in 0..3 {
                 let (new, old) = (&f.theta_ff[a], &mut f.theta_ff_old[a]);
                 old.copy_from_slice(new);
@@ -369,7 +368,6 @@ impl Simulation {
         }
         // Fluid fractions.
         if let Some(fl) = self.fluid.as_mut() {
-            std::mem::swap(&mut fl.theta_f, &mut fl.theta_f_old);
             fl.theta_f
                 .par_iter_mut()
                 .zip(self.theta_p.par_iter())
@@ -608,6 +606,7 @@ impl Simulation {
                 let fl = self.fluid.as_mut().unwrap();
                 let gpf = &fl.grad_p[a];
                 let (beta, src) = (&mut fl.beta[a], &mut fl.src[a]);
+                let (coef, sflux) = (&mut fl.solids_coef[a], &mut fl.solids_flux[a]);
                 dep.run(
                     p.len(),
                     |i| m.stencil(Lattice::Face(a), p.pos[i]),
@@ -622,15 +621,24 @@ impl Simulation {
                         let x = p.vel[i][a] + dt * acc[i][a];
                         v[0] = mass * dpr[i] / vol;
                         v[1] = (mass * dpr[i] * x + sv * gp) / vol;
+                        v[2] = sv * dt * dpr[i] / vol;
+                        v[3] = sv * (1.0 - dt * dpr[i]) * x / vol;
                         true
                     },
-                    &mut [beta.as_mut_slice(), src.as_mut_slice()],
+                    &mut [
+                        beta.as_mut_slice(),
+                        src.as_mut_slice(),
+                        coef.as_mut_slice(),
+                        sflux.as_mut_slice(),
+                    ],
                 );
                 self.face_dep[a] = dep;
                 if self.grid.periodic[a] {
                     let fl = self.fluid.as_mut().unwrap();
                     sync_periodic_faces(&self.grid, a, &mut fl.beta[a]);
                     sync_periodic_faces(&self.grid, a, &mut fl.src[a]);
+                    sync_periodic_faces(&self.grid, a, &mut fl.solids_coef[a]);
+                    sync_periodic_faces(&self.grid, a, &mut fl.solids_flux[a]);
                 }
             }
         }
@@ -724,7 +732,7 @@ impl Simulation {
             let geo = &self.geo;
             let g = self.scene.gravity;
             let fl = self.fluid.as_mut().unwrap();
-            let res = fl.step(grid, dt, g, &geo.cell_open, &geo.face_open, tol, maxit);
+            let res = fl.step(grid, dt, g, &geo.face_open, tol, maxit);
             self.timers.pressure += fl.pressure_seconds_last;
             self.timers.fluid += t0.elapsed().as_secs_f64() - fl.pressure_seconds_last;
             if let Err(e) = res {
@@ -755,9 +763,6 @@ impl Simulation {
         self.time += dt;
         self.steps += 1;
         self.map_to_grid();
-        if let Some(f) = self.fluid.as_mut() {
-            f.dt_theta = dt;
-        }
         self.choose_dt();
         if let Some(i) = self.theta_p.iter().position(|v| !v.is_finite()) {
             return Err(self.error(format!(
@@ -813,16 +818,17 @@ impl Simulation {
         let nsp = self.rho_species.len();
         // Cell arrays: θp, τ, mobility, per species θp; three face arrays per axis (θp, ū_s, ∇τ).
         let mut per_cell = 8 * (3 + nsp) + 3 * 3 * 8;
-        // Deposition buffers: (1 + nsp) cell quantities and 2 per face axis, CHUNKS copies.
-        per_cell += crate::particles::mapping::CHUNKS * 8 * ((1 + nsp) + 3 * 2);
+        // Deposition buffers: (1 + nsp) cell quantities and 4 per face axis, CHUNKS copies.
+        per_cell += crate::particles::mapping::CHUNKS * 8 * ((1 + nsp) + 3 * 4);
         if self.packing.is_some() {
             // θ*, θ̂, τ, residual, diagonal, five CG vectors, flag; six links (12 B each)
             // and one coefficient per face.
             per_cell += 8 * 10 + 1 + 6 * 12 + 3 * 8;
         }
         if self.fluid.is_some() {
-            // Cells: p, θf, θf°, rhs, p', r, z, q, s, diag; faces: u, θf, θf°, β, src, ∇p, û, d, K.
-            per_cell += 8 * 10 + 3 * 9 * 8;
+            // Cells: p, θf, rhs, p', r, z, q, s, diag; faces: u, θf, θf°, β, src,
+            // solids coefficient and flux, ∇p, û, d, K.
+            per_cell += 8 * 9 + 3 * 11 * 8;
         }
         Memory {
             parcels: self.parcels.len(),
