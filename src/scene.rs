@@ -24,7 +24,7 @@ pub struct Scene {
     pub stress: Option<StressSpec>,
     pub walls: WallSpec,
     /// Solid bodies inside the domain (in addition to the domain's own walls).
-    pub solids: Vec<Solid>,
+    pub solids: Vec<SolidBody>,
     pub time: TimeSpec,
     pub output: OutputSpec,
     pub monitors: Vec<MonitorSpec>,
@@ -225,11 +225,184 @@ pub struct WallSpec {
     pub tangential_restitution: f64,
 }
 
-/// A solid body inside the domain.
+/// A solid body inside the domain: a shape, optionally removed at a given
+/// time (a *gate*: it opens a hopper orifice, pulls a shim).
 #[derive(Debug, Clone, PartialEq)]
-pub enum Solid {
-    /// Axis-aligned box [m].
+pub struct SolidBody {
+    /// Unique name (`solid<i>` when the case gives none); names the body in
+    /// messages and in per-body STL export.
+    pub name: String,
+    pub shape: Shape,
+    /// Time [s] at which the body disappears; `None`: it stays for the whole run.
+    pub remove_at: Option<f64>,
+}
+
+/// The shape of a solid, as a tree of primitives, set operations and rigid
+/// transforms. All lengths in metres. The *solid* is the set of points the
+/// shape contains; the fluid and the parcels live outside it.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Shape {
+    /// Axis-aligned box between `min` and `max` (rotate it with [`Shape::Transformed`]).
     Box { min: Vec3, max: Vec3 },
+    /// Ball of radius `radius` around `center`.
+    Sphere { center: Vec3, radius: f64 },
+    /// Finite circular cylinder whose axis runs from `start` to `end`
+    /// (flat end caps), radius > 0.
+    Cylinder { start: Vec3, end: Vec3, radius: f64 },
+    /// Frustum of a circular cone with flat caps: radius `radius_start` at
+    /// `start`, `radius_end` at `end` (both ≥ 0, not both 0; a 0 gives a cone).
+    Frustum {
+        start: Vec3,
+        end: Vec3,
+        radius_start: f64,
+        radius_end: f64,
+    },
+    /// Half-space: the points `x` with `(x − point)·normal ≤ 0`; `normal` is a
+    /// unit vector pointing out of the solid (into the fluid).
+    HalfSpace { point: Vec3, normal: Vec3 },
+    /// A closed, consistently oriented triangle mesh (from an STL file).
+    Mesh(std::sync::Arc<TriMesh>),
+    /// Points in any of the shapes.
+    Union(Vec<Shape>),
+    /// Points in all of the shapes.
+    Intersection(Vec<Shape>),
+    /// Points of `base` that are in none of `minus`.
+    Difference { base: Box<Shape>, minus: Vec<Shape> },
+    /// Every point *not* in the shape (e.g. the walls around a cavity).
+    Complement(Box<Shape>),
+    /// The shape moved by a rigid transform.
+    Transformed {
+        shape: Box<Shape>,
+        transform: RigidTransform,
+    },
+}
+
+/// A rigid motion `x ↦ rotation · x + translation` (rotation orthonormal,
+/// determinant +1).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RigidTransform {
+    /// Row-major rotation matrix.
+    pub rotation: [[f64; 3]; 3],
+    /// Translation [m].
+    pub translation: Vec3,
+}
+
+impl RigidTransform {
+    pub const IDENTITY: RigidTransform = RigidTransform {
+        rotation: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+        translation: [0.0; 3],
+    };
+
+    /// Rotation by `angle` [rad] about the axis through `about` with
+    /// direction `axis` (any non-zero length; right-hand rule).
+    pub fn rotation_about(axis: Vec3, angle: f64, about: Vec3) -> RigidTransform {
+        let l = (axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]).sqrt();
+        let [x, y, z] = [axis[0] / l, axis[1] / l, axis[2] / l];
+        let (s, c) = angle.sin_cos();
+        let t = 1.0 - c;
+        let r = [
+            [t * x * x + c, t * x * y - s * z, t * x * z + s * y],
+            [t * x * y + s * z, t * y * y + c, t * y * z - s * x],
+            [t * x * z - s * y, t * y * z + s * x, t * z * z + c],
+        ];
+        // x' = R (x − about) + about
+        let ra = mat_vec(&r, about);
+        RigidTransform {
+            rotation: r,
+            translation: [about[0] - ra[0], about[1] - ra[1], about[2] - ra[2]],
+        }
+    }
+
+    /// Pure translation by `d` [m].
+    pub fn translation(d: Vec3) -> RigidTransform {
+        RigidTransform {
+            translation: d,
+            ..RigidTransform::IDENTITY
+        }
+    }
+
+    /// `self` after `first`: x ↦ self(first(x)).
+    pub fn after(&self, first: &RigidTransform) -> RigidTransform {
+        let mut r = [[0.0; 3]; 3];
+        for i in 0..3 {
+            for j in 0..3 {
+                r[i][j] = (0..3)
+                    .map(|k| self.rotation[i][k] * first.rotation[k][j])
+                    .sum();
+            }
+        }
+        let t = self.apply(first.translation);
+        RigidTransform {
+            rotation: r,
+            translation: t,
+        }
+    }
+
+    /// The image of point `x`.
+    pub fn apply(&self, x: Vec3) -> Vec3 {
+        let r = mat_vec(&self.rotation, x);
+        [
+            r[0] + self.translation[0],
+            r[1] + self.translation[1],
+            r[2] + self.translation[2],
+        ]
+    }
+
+    /// The inverse motion.
+    pub fn inverse(&self) -> RigidTransform {
+        let mut rt = [[0.0; 3]; 3];
+        for i in 0..3 {
+            for j in 0..3 {
+                rt[i][j] = self.rotation[j][i];
+            }
+        }
+        let t = mat_vec(&rt, self.translation);
+        RigidTransform {
+            rotation: rt,
+            translation: [-t[0], -t[1], -t[2]],
+        }
+    }
+}
+
+fn mat_vec(r: &[[f64; 3]; 3], x: Vec3) -> Vec3 {
+    [
+        r[0][0] * x[0] + r[0][1] * x[1] + r[0][2] * x[2],
+        r[1][0] * x[0] + r[1][1] * x[1] + r[1][2] * x[2],
+        r[2][0] * x[0] + r[2][1] * x[1] + r[2][2] * x[2],
+    ]
+}
+
+/// A triangle mesh with shared vertices [m]. Triangles list vertex indices
+/// counter-clockwise seen from outside (normals point out of the solid).
+/// Meshes in a [`Scene`] are closed (every edge shared by exactly two
+/// triangles, used once in each direction) and oriented outwards.
+#[derive(Clone, PartialEq, Default)]
+pub struct TriMesh {
+    pub vertices: Vec<Vec3>,
+    pub triangles: Vec<[u32; 3]>,
+}
+
+impl std::fmt::Debug for TriMesh {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "TriMesh {{ {} vertices, {} triangles }}",
+            self.vertices.len(),
+            self.triangles.len()
+        )
+    }
+}
+
+impl TriMesh {
+    /// The corner points of triangle `t`.
+    pub fn corners(&self, t: usize) -> [Vec3; 3] {
+        let [a, b, c] = self.triangles[t];
+        [
+            self.vertices[a as usize],
+            self.vertices[b as usize],
+            self.vertices[c as usize],
+        ]
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]

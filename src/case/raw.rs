@@ -161,17 +161,81 @@ pub enum RawSize {
     },
 }
 
+/// A fill region (boxes only).
 #[derive(Debug, Deserialize)]
 #[serde(tag = "shape", rename_all = "snake_case", deny_unknown_fields)]
-pub enum RawShape {
+pub enum RawRegion {
     Box { min: QVec, max: QVec },
+}
+
+/// `rotate = { axis = [x, y, z], angle = "30 deg", about = [..] }`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawRotate {
+    pub axis: [f64; 3],
+    pub angle: Quantity,
+    pub about: Option<QVec>,
+}
+
+/// The keys every shape table may have besides its own.
+pub struct Common<'a> {
+    pub name: Option<&'a str>,
+    pub remove_at: Option<&'a Quantity>,
+    pub translate: Option<&'a QVec>,
+    pub rotate: Option<&'a RawRotate>,
+}
+
+/// Declares `RawShape` with the common keys (`name`, `remove_at`,
+/// `translate`, `rotate`) added to every variant: serde cannot combine
+/// `flatten` with `deny_unknown_fields`, and unknown keys must be errors.
+macro_rules! raw_shapes {
+    ($( $variant:ident { $($field:ident : $ty:ty),* $(,)? } ),* $(,)?) => {
+        /// A solid's shape table, tagged by `shape`.
+        #[derive(Debug, Deserialize)]
+        #[serde(tag = "shape", rename_all = "snake_case", deny_unknown_fields)]
+        pub enum RawShape {
+            $( $variant {
+                $($field: $ty,)*
+                name: Option<String>,
+                remove_at: Option<Quantity>,
+                translate: Option<QVec>,
+                rotate: Option<RawRotate>,
+            }, )*
+        }
+
+        impl RawShape {
+            pub fn common(&self) -> Common<'_> {
+                match self {
+                    $( RawShape::$variant { name, remove_at, translate, rotate, .. } => Common {
+                        name: name.as_deref(),
+                        remove_at: remove_at.as_ref(),
+                        translate: translate.as_ref(),
+                        rotate: rotate.as_ref(),
+                    }, )*
+                }
+            }
+        }
+    };
+}
+
+raw_shapes! {
+    Box { min: QVec, max: QVec },
+    Sphere { center: QVec, radius: Quantity },
+    Cylinder { start: QVec, end: QVec, radius: Quantity },
+    Frustum { start: QVec, end: QVec, radius_start: Quantity, radius_end: Quantity },
+    HalfSpace { point: QVec, normal: [f64; 3] },
+    Stl { file: String, unit: Option<String> },
+    Union { shapes: Vec<RawShape> },
+    Intersection { shapes: Vec<RawShape> },
+    Difference { base: Box<RawShape>, minus: Vec<RawShape> },
+    Complement { of: Box<RawShape> },
 }
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawFill {
     pub species: String,
-    pub region: RawShape,
+    pub region: RawRegion,
     pub volume_fraction: f64,
     pub velocity: Option<QVec>,
     pub parcels_per_cell: Option<f64>,

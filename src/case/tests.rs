@@ -513,9 +513,13 @@ fn walls_and_solids_sections() {
     );
     assert_eq!(
         s.solids,
-        vec![Solid::Box {
-            min: [0.0, 0.0, 0.04],
-            max: [0.01, 0.02, 0.05]
+        vec![SolidBody {
+            name: "solid0".into(),
+            shape: Shape::Box {
+                min: [0.0, 0.0, 0.04],
+                max: [0.01, 0.02, 0.05]
+            },
+            remove_at: None,
         }]
     );
     assert_err(

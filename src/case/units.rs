@@ -18,10 +18,11 @@ pub enum Dimension {
     Viscosity,
     Velocity,
     Acceleration,
+    Angle,
 }
 
 impl Dimension {
-    pub const ALL: [Dimension; 7] = [
+    pub const ALL: [Dimension; 8] = [
         Dimension::Length,
         Dimension::Time,
         Dimension::Density,
@@ -29,6 +30,7 @@ impl Dimension {
         Dimension::Viscosity,
         Dimension::Velocity,
         Dimension::Acceleration,
+        Dimension::Angle,
     ];
 
     /// Human name with the SI unit, e.g. "a length [m]".
@@ -41,6 +43,7 @@ impl Dimension {
             Dimension::Viscosity => "a dynamic viscosity [Pa s]",
             Dimension::Velocity => "a velocity [m/s]",
             Dimension::Acceleration => "an acceleration [m/s²]",
+            Dimension::Angle => "an angle [rad]",
         }
     }
 
@@ -79,6 +82,9 @@ const UNITS: &[(&str, Dimension, f64, f64)] = &[
     ("cm/s", Dimension::Velocity, 1.0, 1e2),
     ("mm/s", Dimension::Velocity, 1.0, 1e3),
     ("m/s2", Dimension::Acceleration, 1.0, 1.0),
+    ("rad", Dimension::Angle, 1.0, 1.0),
+    ("deg", Dimension::Angle, std::f64::consts::PI, 180.0),
+    ("°", Dimension::Angle, std::f64::consts::PI, 180.0),
 ];
 
 /// Why a quantity string was rejected.
@@ -233,6 +239,13 @@ mod tests {
         assert_relative_eq!(q("9.81 m/s2", Dimension::Acceleration), 9.81);
         assert_relative_eq!(q("-9.81 m/s^2", Dimension::Acceleration), -9.81);
         assert_relative_eq!(q("9.81 m/s²", Dimension::Acceleration), 9.81);
+    }
+
+    #[test]
+    fn angles() {
+        assert_relative_eq!(q("90 deg", Dimension::Angle), std::f64::consts::FRAC_PI_2);
+        assert_relative_eq!(q("90°", Dimension::Angle), std::f64::consts::FRAC_PI_2);
+        assert_relative_eq!(q("0.5 rad", Dimension::Angle), 0.5);
     }
 
     #[test]

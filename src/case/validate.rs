@@ -8,6 +8,7 @@ use std::collections::HashMap;
 use super::error::{CaseError, CaseErrorKind, Seg, Source};
 use super::raw::*;
 use super::units::{parse_quantity, Dimension};
+use crate::geometry::mesh;
 use crate::scene::*;
 
 /// Largest total number of grid cells accepted.
@@ -428,17 +429,50 @@ pub fn build_scene(src: &Source, raw: RawCase) -> R<Scene> {
     };
 
     // --- solids
-    let mut solids = Vec::new();
+    let base_dir = std::path::Path::new(src.file)
+        .parent()
+        .map(|d| d.to_path_buf())
+        .unwrap_or_default();
+    let mut solids: Vec<SolidBody> = Vec::new();
+    let mut solid_names: HashMap<String, usize> = HashMap::new();
     for (i, s) in raw.solid.iter().enumerate() {
         let p = root("solid").i(i);
-        let Region::Box { min, max } = region(&c, &p, s)?;
-        if !domain.overlaps(min, max) {
+        let common = s.common();
+        let name = match common.name {
+            Some(n) => {
+                if !safe_name(n) {
+                    return Err(c.err(&p.k("name"), SAFE));
+                }
+                n.to_string()
+            }
+            None => format!("solid{i}"),
+        };
+        if let Some(first) = solid_names.insert(name.clone(), i) {
             return Err(c.err(
-                &p,
-                format!("solid does not intersect {}", domain.describe()),
+                &p.k("name"),
+                format!(
+                    "solid name `{name}` is already used by solid[{first}]; names must be unique"
+                ),
             ));
         }
-        solids.push(Solid::Box { min, max });
+        let remove_at = common
+            .remove_at
+            .map(|q| c.positive(&p.k("remove_at"), q, Dimension::Time))
+            .transpose()?;
+        let shape = shape(&c, &p, s, &base_dir, true)?;
+        if let Some((min, max)) = shape.bounds() {
+            if !domain.overlaps(min, max) {
+                return Err(c.err(
+                    &p,
+                    format!("solid does not intersect {}", domain.describe()),
+                ));
+            }
+        }
+        solids.push(SolidBody {
+            name,
+            shape,
+            remove_at,
+        });
     }
 
     // --- time
@@ -640,25 +674,210 @@ pub fn build_scene(src: &Source, raw: RawCase) -> R<Scene> {
     })
 }
 
-fn region(c: &Ctx, p: &P, r: &RawShape) -> R<Region> {
+fn region(c: &Ctx, p: &P, r: &RawRegion) -> R<Region> {
     match r {
-        RawShape::Box { min, max } => {
-            let lo = c.qvec(&p.k("min"), min, Dimension::Length)?;
-            let hi = c.qvec(&p.k("max"), max, Dimension::Length)?;
-            for a in 0..3 {
-                if lo[a] >= hi[a] {
-                    return Err(c.err(
-                        &p.k("max").i(a),
-                        format!(
-                            "box max must be greater than min on every axis (min = {})",
-                            lo[a]
-                        ),
-                    ));
-                }
-            }
-            Ok(Region::Box { min: lo, max: hi })
+        RawRegion::Box { min, max } => {
+            let (min, max) = box_corners(c, p, min, max)?;
+            Ok(Region::Box { min, max })
         }
     }
+}
+
+fn box_corners(c: &Ctx, p: &P, min: &QVec, max: &QVec) -> R<(Vec3, Vec3)> {
+    let lo = c.qvec(&p.k("min"), min, Dimension::Length)?;
+    let hi = c.qvec(&p.k("max"), max, Dimension::Length)?;
+    for a in 0..3 {
+        if lo[a] >= hi[a] {
+            return Err(c.err(
+                &p.k("max").i(a),
+                format!(
+                    "box max must be greater than min on every axis (min = {})",
+                    lo[a]
+                ),
+            ));
+        }
+    }
+    Ok((lo, hi))
+}
+
+/// Start and end of an axis (cylinder, frustum): distinct points.
+fn axis_ends(c: &Ctx, p: &P, start: &QVec, end: &QVec) -> R<(Vec3, Vec3)> {
+    let s = c.qvec(&p.k("start"), start, Dimension::Length)?;
+    let e = c.qvec(&p.k("end"), end, Dimension::Length)?;
+    let d = [e[0] - s[0], e[1] - s[1], e[2] - s[2]];
+    let l = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+    if !(l > 1e-12 * (1.0 + s.iter().chain(&e).fold(0.0f64, |m, v| m.max(v.abs())))) {
+        return Err(c.err(
+            &p.k("end"),
+            "zero axis: `start` and `end` are the same point; the axis runs from start to end",
+        ));
+    }
+    Ok((s, e))
+}
+
+/// A direction: finite and non-zero.
+fn direction(c: &Ctx, p: &P, v: &[f64; 3]) -> R<Vec3> {
+    for a in 0..3 {
+        c.finite(&p.i(a), v[a])?;
+    }
+    if v.iter().all(|x| *x == 0.0) {
+        return Err(c.err(p, "must be a non-zero vector (only its direction is used)"));
+    }
+    Ok(*v)
+}
+
+fn nonneg(c: &Ctx, p: &P, q: &Quantity, d: Dimension) -> R<f64> {
+    let v = c.q(p, q, d)?;
+    if v >= 0.0 {
+        Ok(v)
+    } else {
+        Err(c.err(p, format!("must be ≥ 0 ({d})")))
+    }
+}
+
+/// A shape table → [`Shape`]. `top`: the table is a `[[solid]]` itself (the
+/// only place `name` and `remove_at` are allowed).
+fn shape(c: &Ctx, p: &P, r: &RawShape, base_dir: &std::path::Path, top: bool) -> R<Shape> {
+    let len = Dimension::Length;
+    let common = r.common();
+    if !top {
+        for (k, set) in [
+            ("name", common.name.is_some()),
+            ("remove_at", common.remove_at.is_some()),
+        ] {
+            if set {
+                return Err(c.err(
+                    &p.k(k),
+                    format!(
+                        "`{k}` belongs to the [[solid]] table itself, not to a shape inside it"
+                    ),
+                ));
+            }
+        }
+    }
+    let list = |key: &str, v: &[RawShape]| -> R<Vec<Shape>> {
+        if v.is_empty() {
+            return Err(c.err(&p.k(key), "needs at least one shape"));
+        }
+        v.iter()
+            .enumerate()
+            .map(|(i, s)| shape(c, &p.k(key).i(i), s, base_dir, false))
+            .collect()
+    };
+    let mut out = match r {
+        RawShape::Box { min, max, .. } => {
+            let (min, max) = box_corners(c, p, min, max)?;
+            Shape::Box { min, max }
+        }
+        RawShape::Sphere { center, radius, .. } => Shape::Sphere {
+            center: c.qvec(&p.k("center"), center, len)?,
+            radius: c.positive(&p.k("radius"), radius, len)?,
+        },
+        RawShape::Cylinder {
+            start, end, radius, ..
+        } => {
+            let radius = c.positive(&p.k("radius"), radius, len)?;
+            let (start, end) = axis_ends(c, p, start, end)?;
+            Shape::Cylinder { start, end, radius }
+        }
+        RawShape::Frustum {
+            start,
+            end,
+            radius_start,
+            radius_end,
+            ..
+        } => {
+            let ra = nonneg(c, &p.k("radius_start"), radius_start, len)?;
+            let rb = nonneg(c, &p.k("radius_end"), radius_end, len)?;
+            if ra == 0.0 && rb == 0.0 {
+                return Err(c.err(
+                    &p.k("radius_end"),
+                    "`radius_start` and `radius_end` cannot both be 0",
+                ));
+            }
+            let (start, end) = axis_ends(c, p, start, end)?;
+            Shape::Frustum {
+                start,
+                end,
+                radius_start: ra,
+                radius_end: rb,
+            }
+        }
+        RawShape::HalfSpace { point, normal, .. } => {
+            let point = c.qvec(&p.k("point"), point, len)?;
+            let n = direction(c, &p.k("normal"), normal)?;
+            let l = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+            Shape::HalfSpace {
+                point,
+                normal: [n[0] / l, n[1] / l, n[2] / l],
+            }
+        }
+        RawShape::Stl { file, unit, .. } => {
+            let scale = match unit {
+                None => 1.0,
+                Some(u) => parse_quantity(&format!("1 {u}"), len).map_err(|e| {
+                    c.err(
+                        &p.k("unit"),
+                        format!("the length unit of the STL coordinates: {}", e.message(len)),
+                    )
+                })?,
+            };
+            let path = base_dir.join(file);
+            let fp = p.k("file");
+            let bytes = std::fs::read(&path).map_err(|e| {
+                c.err(
+                    &fp,
+                    format!(
+                        "cannot read STL file `{}` (paths are relative to the case file): {e}",
+                        path.display()
+                    ),
+                )
+            })?;
+            let tris = mesh::parse_stl(&bytes)
+                .map_err(|e| c.err(&fp, format!("`{}`: {e}", path.display())))?;
+            let mut m = mesh::weld(&tris);
+            for v in &mut m.vertices {
+                for x in v.iter_mut() {
+                    *x *= scale;
+                }
+            }
+            mesh::close_check_and_orient(&mut m)
+                .map_err(|e| c.err(&fp, format!("`{}`: {e}", path.display())))?;
+            Shape::Mesh(std::sync::Arc::new(m))
+        }
+        RawShape::Union { shapes, .. } => Shape::Union(list("shapes", shapes)?),
+        RawShape::Intersection { shapes, .. } => Shape::Intersection(list("shapes", shapes)?),
+        RawShape::Difference { base, minus, .. } => Shape::Difference {
+            base: Box::new(shape(c, &p.k("base"), base, base_dir, false)?),
+            minus: list("minus", minus)?,
+        },
+        RawShape::Complement { of, .. } => {
+            Shape::Complement(Box::new(shape(c, &p.k("of"), of, base_dir, false)?))
+        }
+    };
+    // Rotation first, then translation.
+    let mut t = RigidTransform::IDENTITY;
+    if let Some(rot) = common.rotate {
+        let rp = p.k("rotate");
+        let axis = direction(c, &rp.k("axis"), &rot.axis)?;
+        let angle = c.q(&rp.k("angle"), &rot.angle, Dimension::Angle)?;
+        let about = match &rot.about {
+            Some(a) => c.qvec(&rp.k("about"), a, len)?,
+            None => [0.0; 3],
+        };
+        t = RigidTransform::rotation_about(axis, angle, about);
+    }
+    if let Some(d) = common.translate {
+        let d = c.qvec(&p.k("translate"), d, len)?;
+        t = RigidTransform::translation(d).after(&t);
+    }
+    if t != RigidTransform::IDENTITY {
+        out = Shape::Transformed {
+            shape: Box::new(out),
+            transform: t,
+        };
+    }
+    Ok(out)
 }
 
 fn basis(b: Option<RawBasis>, default: Basis) -> Basis {

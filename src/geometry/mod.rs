@@ -1,39 +1,54 @@
 //! Walls as seen by the fluid and the parcels.
 //!
 //! The domain is a box whose faces are walls, periodic or open boundaries.
-//! Solids inside the domain are described by a signed distance (negative
-//! inside the solid). From it each cell gets an open-volume fraction and each
-//! face an open-area fraction, which the fluid operators and the parcel–grid
-//! mapping use, so that a solid does not have to be a staircase of blocked
-//! cells. Parcels collide with the exact surface.
+//! Solids inside the domain ([`SolidBody`], from the case's `[[solid]]`
+//! tables) are described once, by a conservative signed distance ([`sdf`]:
+//! primitives, set operations, rigid transforms, triangle meshes), and every
+//! part of the code uses that one description:
+//!
+//! * the fluid: each cell gets an open-volume fraction and each face an
+//!   open-area fraction ([`fractions`]), so a cone is not a staircase of
+//!   blocked cells;
+//! * the parcels: they collide with the exact surface, normal from the
+//!   distance gradient, and never end a move inside a solid ([`tracing`]);
+//! * other codes: the walls can be triangulated into a closed, oriented
+//!   surface for STL export ([`triangulate`]).
+//!
+//! Solids with `remove_at` are *gates*: [`Geometry::update`] removes them
+//! when their time comes ([`gate`]).
+
+pub mod fractions;
+pub mod gate;
+pub mod mesh;
+pub mod sdf;
+pub mod tracing;
+pub mod triangulate;
 
 use crate::grid::Grid;
-use crate::scene::{Boundary, Solid, Vec3};
+use crate::scene::{Boundary, SolidBody, Vec3};
+use fractions::Fractions;
+use sdf::{aabb_distance, Aabb, Sdf};
 
-/// Signed distance to a solid [m]: negative inside.
-pub fn solid_distance(s: &Solid, x: Vec3) -> f64 {
-    match s {
-        Solid::Box { min, max } => {
-            let mut outside = 0.0f64;
-            let mut inside = f64::NEG_INFINITY;
-            for a in 0..3 {
-                let c = 0.5 * (min[a] + max[a]);
-                let e = 0.5 * (max[a] - min[a]);
-                let q = (x[a] - c).abs() - e;
-                outside += q.max(0.0).powi(2);
-                inside = inside.max(q);
-            }
-            if inside > 0.0 {
-                outside.sqrt()
-            } else {
-                inside
-            }
-        }
-    }
+pub use tracing::WallOutcome;
+
+/// Contact skin as a fraction of the smallest cell spacing: a parcel within
+/// this distance of a surface and moving towards it is in contact.
+pub const SKIN_FRACTION: f64 = 1e-6;
+
+/// Smallest step of the parcel tracing as a fraction of the smallest cell
+/// spacing. It bounds the cost of a parcel sliding along a wall (≤ 1/δ steps
+/// per cell travelled) and is the thinnest solid (measured along the path)
+/// a parcel is guaranteed not to cross: 5 % of a cell, far thinner than the
+/// fluid can resolve.
+pub const MIN_STEP_FRACTION: f64 = 0.05;
+
+/// One solid body, compiled.
+#[derive(Debug, Clone)]
+struct Body {
+    sdf: Sdf,
+    bounds: Option<Aabb>,
+    present: bool,
 }
-
-/// Number of sub-samples per axis used to estimate open fractions.
-const SUBSAMPLES: usize = 6;
 
 /// The walls of a scene: the domain box and the solids inside it.
 #[derive(Debug, Clone)]
@@ -44,15 +59,31 @@ pub struct Geometry {
     /// axes wrap instead.
     pub parcel_wall: [[bool; 2]; 3],
     pub periodic: [bool; 3],
-    pub solids: Vec<Solid>,
+    /// The solid bodies of the scene, removed gates included (see
+    /// [`Geometry::is_present`]).
+    pub solids: Vec<SolidBody>,
+    bodies: Vec<Body>,
     /// Open-volume fraction of each cell (1 = all fluid/particles, 0 = solid).
     pub cell_open: Vec<f64>,
     /// Open-area fraction of each face, per axis.
     pub face_open: [Vec<f64>; 3],
+    /// Per cell: a lower bound of the distance from any point of the cell to
+    /// the solids present [m] (≤ 0 where a surface may cut the cell; ∞ with
+    /// no solids). A parcel that moves less than this in a step cannot touch
+    /// a solid.
+    pub wall_clearance: Vec<f64>,
+    n: [usize; 3],
+    h: Vec3,
+    /// Contact skin [m].
+    skin: f64,
+    /// Smallest tracing step [m].
+    min_step: f64,
 }
 
 impl Geometry {
-    pub fn new(grid: &Grid, boundaries: &[[Boundary; 2]; 3], solids: &[Solid]) -> Self {
+    /// Compiles the solids and computes the open fractions and near-wall
+    /// bounds on `grid`. Bodies with `remove_at ≤ 0` are absent from the start.
+    pub fn new(grid: &Grid, boundaries: &[[Boundary; 2]; 3], solids: &[SolidBody]) -> Self {
         let mut parcel_wall = [[true; 2]; 3];
         let mut periodic = [false; 3];
         for a in 0..3 {
@@ -61,36 +92,81 @@ impl Geometry {
             }
             periodic[a] = matches!(boundaries[a][0], Boundary::Periodic);
         }
+        let bodies = solids
+            .iter()
+            .map(|s| Body {
+                sdf: Sdf::new(&s.shape),
+                bounds: s.shape.bounds(),
+                present: s.remove_at.is_none_or(|t| t > 0.0),
+            })
+            .collect();
+        let hmin = grid.min_spacing();
         let mut g = Geometry {
             lo: grid.origin,
             hi: grid.max_corner(),
             parcel_wall,
             periodic,
             solids: solids.to_vec(),
-            cell_open: vec![1.0; grid.ncells()],
-            face_open: [
-                vec![1.0; grid.nfaces(0)],
-                vec![1.0; grid.nfaces(1)],
-                vec![1.0; grid.nfaces(2)],
-            ],
+            bodies,
+            cell_open: Vec::new(),
+            face_open: [Vec::new(), Vec::new(), Vec::new()],
+            wall_clearance: Vec::new(),
+            n: grid.n,
+            h: grid.h,
+            skin: SKIN_FRACTION * hmin,
+            min_step: MIN_STEP_FRACTION * hmin,
         };
-        if !solids.is_empty() {
-            g.compute_open_fractions(grid);
-        }
+        g.refresh(grid);
         g
     }
 
-    /// Signed distance to the nearest internal solid (∞ when there is none).
-    pub fn solid_distance(&self, x: Vec3) -> f64 {
-        self.solids
-            .iter()
-            .map(|s| solid_distance(s, x))
-            .fold(f64::INFINITY, f64::min)
+    /// Recomputes the open fractions and near-wall bounds for the bodies present.
+    fn refresh(&mut self, grid: &Grid) {
+        let fr = if self.any_present() {
+            Fractions::compute(grid, &|x| self.solid_distance(x))
+        } else {
+            Fractions::open(grid)
+        };
+        self.cell_open = fr.cell_open;
+        self.face_open = fr.face_open;
+        self.wall_clearance = fr.clearance;
     }
 
-    /// Outward normal of the solids' surface at `x` (from the distance gradient).
+    /// Whether body `i` (index into [`Geometry::solids`]) is still there.
+    pub fn is_present(&self, i: usize) -> bool {
+        self.bodies[i].present
+    }
+
+    /// Whether any solid body is present.
+    pub fn any_present(&self) -> bool {
+        self.bodies.iter().any(|b| b.present)
+    }
+
+    /// Conservative signed distance to the solids present [m]: negative
+    /// inside, |value| ≤ the true distance to the nearest surface, exact sign
+    /// (∞ when there is none). 1-Lipschitz.
+    pub fn solid_distance(&self, x: Vec3) -> f64 {
+        let mut best = f64::INFINITY;
+        for b in self.bodies.iter().filter(|b| b.present) {
+            if let Some(bb) = &b.bounds {
+                if aabb_distance(bb, x) >= best {
+                    continue;
+                }
+            }
+            best = best.min(b.sdf.eval(x));
+        }
+        best
+    }
+
+    /// Conservative signed distance to body `i` alone, present or not [m].
+    pub fn body_distance(&self, i: usize, x: Vec3) -> f64 {
+        self.bodies[i].sdf.eval(x)
+    }
+
+    /// Outward unit normal of the solids' surface near `x` (central
+    /// differences of the distance over the contact skin).
     pub fn solid_normal(&self, x: Vec3) -> Vec3 {
-        let h = 1e-7 * (self.hi[0] - self.lo[0]).max(self.hi[2] - self.lo[2]);
+        let h = self.skin;
         let mut n = [0.0; 3];
         for a in 0..3 {
             let mut xp = x;
@@ -100,50 +176,10 @@ impl Geometry {
             n[a] = self.solid_distance(xp) - self.solid_distance(xm);
         }
         let l = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
-        if l > 0.0 {
+        if l > 0.0 && l.is_finite() {
             [n[0] / l, n[1] / l, n[2] / l]
         } else {
             [0.0, 0.0, 1.0]
-        }
-    }
-
-    fn compute_open_fractions(&mut self, grid: &Grid) {
-        let m = SUBSAMPLES;
-        let inv = 1.0 / m as f64;
-        for c in 0..grid.ncells() {
-            let ijk = grid.cell_ijk(c);
-            let mut open = 0usize;
-            for s in 0..m * m * m {
-                let sub = [s % m, (s / m) % m, s / (m * m)];
-                let mut x = [0.0; 3];
-                for a in 0..3 {
-                    x[a] =
-                        grid.origin[a] + (ijk[a] as f64 + (sub[a] as f64 + 0.5) * inv) * grid.h[a];
-                }
-                if self.solid_distance(x) > 0.0 {
-                    open += 1;
-                }
-            }
-            self.cell_open[c] = open as f64 / (m * m * m) as f64;
-        }
-        for axis in 0..3 {
-            let (b, c) = ((axis + 1) % 3, (axis + 2) % 3);
-            for f in 0..grid.nfaces(axis) {
-                let ijk = grid.face_ijk(axis, f);
-                let mut open = 0usize;
-                for s in 0..m * m {
-                    let mut x = [0.0; 3];
-                    x[axis] = grid.origin[axis] + ijk[axis] as f64 * grid.h[axis];
-                    x[b] =
-                        grid.origin[b] + (ijk[b] as f64 + ((s % m) as f64 + 0.5) * inv) * grid.h[b];
-                    x[c] =
-                        grid.origin[c] + (ijk[c] as f64 + ((s / m) as f64 + 0.5) * inv) * grid.h[c];
-                    if self.solid_distance(x) > 0.0 {
-                        open += 1;
-                    }
-                }
-                self.face_open[axis][f] = open as f64 / (m * m) as f64;
-            }
         }
     }
 
@@ -151,173 +187,18 @@ impl Geometry {
     pub fn is_open(&self, x: Vec3) -> bool {
         (0..3).all(|a| x[a] >= self.lo[a] && x[a] <= self.hi[a]) && self.solid_distance(x) > 0.0
     }
-}
 
-/// What happened to a parcel at the walls during one move.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum WallOutcome {
-    Inside,
-    /// Left through an open boundary.
-    Exited,
-}
-
-impl Geometry {
-    /// Moves a parcel from `x0` by `dx` (= Δt up), reflecting it off the
-    /// domain walls and the solids with normal restitution `en` and
-    /// tangential retention `et`. The result never lies inside a wall,
-    /// whatever the step length: the path is traced so that no solid can be
-    /// crossed (sphere tracing on the distance), and domain faces are planes.
-    pub fn move_parcel(
-        &self,
-        x: &mut Vec3,
-        v: &mut Vec3,
-        dt: f64,
-        en: f64,
-        et: f64,
-    ) -> WallOutcome {
-        let mut remaining = dt;
-        // A parcel bounces at most a few times per step; the cap is a guard.
-        for _ in 0..8 {
-            if remaining <= 0.0 {
-                break;
-            }
-            // Earliest hit with a domain face.
-            let mut t_hit = remaining;
-            let mut hit: Option<(usize, usize)> = None;
-            for a in 0..3 {
-                if self.periodic[a] || v[a] == 0.0 {
-                    continue;
-                }
-                let (side, plane) = if v[a] > 0.0 {
-                    (1, self.hi[a])
-                } else {
-                    (0, self.lo[a])
-                };
-                let t = ((plane - x[a]) / v[a]).max(0.0);
-                if t < t_hit {
-                    t_hit = t;
-                    hit = Some((a, side));
-                }
-            }
-            // Earliest hit with a solid along the segment (sphere tracing).
-            let mut solid_hit = false;
-            if !self.solids.is_empty() {
-                let speed = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-                if speed > 0.0 {
-                    let tol = 1e-9 * (self.hi[0] - self.lo[0]).abs().max(1e-12);
-                    let mut t = 0.0;
-                    while t < t_hit {
-                        let p = [x[0] + v[0] * t, x[1] + v[1] * t, x[2] + v[2] * t];
-                        let d = self.solid_distance(p);
-                        if d <= tol {
-                            t_hit = t;
-                            hit = None;
-                            solid_hit = true;
-                            break;
-                        }
-                        t += d / speed;
-                    }
-                }
-            }
-            for a in 0..3 {
-                x[a] += v[a] * t_hit;
-            }
-            remaining -= t_hit;
-            if let Some((a, side)) = hit {
-                if !self.parcel_wall[a][side] {
-                    return WallOutcome::Exited;
-                }
-                x[a] = if side == 1 { self.hi[a] } else { self.lo[a] };
-                v[a] = -en * v[a];
-                let (b, c) = ((a + 1) % 3, (a + 2) % 3);
-                v[b] *= et;
-                v[c] *= et;
-            } else if solid_hit {
-                let n = self.solid_normal(*x);
-                let vn = v[0] * n[0] + v[1] * n[1] + v[2] * n[2];
-                if vn < 0.0 {
-                    for a in 0..3 {
-                        let vna = vn * n[a];
-                        v[a] = et * (v[a] - vna) - en * vna;
-                    }
-                } else {
-                    // Grazing: step off the surface along the normal.
-                    for a in 0..3 {
-                        x[a] += n[a] * 1e-9;
-                    }
-                }
-            } else {
-                break;
-            }
-        }
-        // Periodic wrap and a final guard against round-off outside the box.
+    /// Flat index of the cell containing `x` (clamped into the grid).
+    #[inline]
+    fn cell_of(&self, x: Vec3) -> usize {
+        let mut r = [0usize; 3];
         for a in 0..3 {
-            let len = self.hi[a] - self.lo[a];
-            if self.periodic[a] {
-                if x[a] < self.lo[a] {
-                    x[a] += len;
-                } else if x[a] >= self.hi[a] {
-                    x[a] -= len;
-                }
-                if !(x[a] >= self.lo[a] && x[a] < self.hi[a]) {
-                    x[a] = self.lo[a];
-                }
-            } else {
-                x[a] = x[a].clamp(self.lo[a], self.hi[a]);
-            }
+            let s = ((x[a] - self.lo[a]) / self.h[a]).floor();
+            r[a] = (s.max(0.0) as usize).min(self.n[a] - 1);
         }
-        WallOutcome::Inside
+        r[0] + self.n[0] * (r[1] + self.n[1] * r[2])
     }
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn closed_box() -> (Grid, Geometry) {
-        let g = Grid::new([0.0; 3], [1.0; 3], [4, 4, 4], [false; 3]);
-        let geo = Geometry::new(&g, &[[Boundary::Wall; 2]; 3], &[]);
-        (g, geo)
-    }
-
-    #[test]
-    fn fast_parcel_never_leaves_a_closed_box() {
-        let (_, geo) = closed_box();
-        let mut x = [0.5, 0.5, 0.5];
-        let mut v = [1e6, -3e5, 7e5];
-        for _ in 0..100 {
-            assert_eq!(
-                geo.move_parcel(&mut x, &mut v, 1.0, 1.0, 1.0),
-                WallOutcome::Inside
-            );
-            assert!(geo.is_open(x), "{x:?}");
-        }
-    }
-
-    #[test]
-    fn bounce_reverses_normal_velocity_with_restitution() {
-        let (_, geo) = closed_box();
-        let mut x = [0.5, 0.5, 0.1];
-        let mut v = [0.0, 0.0, -1.0];
-        geo.move_parcel(&mut x, &mut v, 0.2, 0.5, 1.0);
-        approx::assert_relative_eq!(v[2], 0.5);
-        approx::assert_relative_eq!(x[2], 0.05, epsilon = 1e-12);
-    }
-
-    #[test]
-    fn solid_box_is_not_crossed_and_fractions_are_exact() {
-        let g = Grid::new([0.0; 3], [1.0; 3], [4, 4, 4], [false; 3]);
-        let solid = Solid::Box {
-            min: [0.0, 0.0, 0.0],
-            max: [1.0, 1.0, 0.375],
-        };
-        let geo = Geometry::new(&g, &[[Boundary::Wall; 2]; 3], &[solid]);
-        // Cells of the second layer are half open (0.25..0.5, solid below 0.375).
-        approx::assert_relative_eq!(geo.cell_open[g.cell(1, 1, 1)], 0.5);
-        approx::assert_relative_eq!(geo.cell_open[g.cell(1, 1, 0)], 0.0);
-        let mut x = [0.5, 0.5, 0.9];
-        let mut v = [0.0, 0.0, -1e4];
-        geo.move_parcel(&mut x, &mut v, 1.0, 0.0, 1.0);
-        assert!(x[2] >= 0.375 - 1e-9, "{x:?}");
-    }
-}
+mod tests;

@@ -1,0 +1,161 @@
+//! Open-volume fractions of cells, open-area fractions of faces, and the
+//! per-cell near-wall bound, all from the solids' signed distance `f`.
+//!
+//! A box (cell, or a square face) whose centre value satisfies |f| ≥ its
+//! half-diagonal lies entirely on one side of the surface (f is a
+//! conservative, 1-Lipschitz distance): it is fully open (f > 0) or fully
+//! solid. Only boxes the surface may cut are split, into 8 (cells) or 4
+//! (faces) children, down to [`CELL_DEPTH`] / [`FACE_DEPTH`] levels; a leaf
+//! that is still cut counts the open fraction `clamp(½ + f/s, 0, 1)` with `s`
+//! its (geometric-mean) side, which is exact for a plane normal to an axis
+//! and second-order accurate otherwise. So a cell far from walls costs one
+//! distance evaluation, and a cut cell at most 8³ leaf evaluations (in
+//! practice about 4^depth, the leaves along the surface).
+
+use rayon::prelude::*;
+
+use crate::grid::Grid;
+use crate::scene::Vec3;
+
+/// Subdivision levels of a cut cell: leaves of 1/8 of the cell side.
+pub const CELL_DEPTH: u32 = 3;
+/// Subdivision levels of a cut face: leaves of 1/16 of the face side.
+pub const FACE_DEPTH: u32 = 4;
+
+/// What the fluid and the parcels need from the solids on a grid.
+#[derive(Debug, Clone)]
+pub struct Fractions {
+    pub cell_open: Vec<f64>,
+    pub face_open: [Vec<f64>; 3],
+    /// Per cell: a lower bound of `f` anywhere in the (closed) cell [m]:
+    /// `f(centre) − half-diagonal`; ≤ 0 for cells the surface may cut.
+    pub clearance: Vec<f64>,
+}
+
+impl Fractions {
+    /// Everything open (no solids).
+    pub fn open(grid: &Grid) -> Fractions {
+        Fractions {
+            cell_open: vec![1.0; grid.ncells()],
+            face_open: [0, 1, 2].map(|a| vec![1.0; grid.nfaces(a)]),
+            clearance: vec![f64::INFINITY; grid.ncells()],
+        }
+    }
+
+    /// Computes all three from the conservative signed distance `f`.
+    pub fn compute<F: Fn(Vec3) -> f64 + Sync>(grid: &Grid, f: &F) -> Fractions {
+        let cells: Vec<(f64, f64)> = (0..grid.ncells())
+            .into_par_iter()
+            .map(|c| {
+                let ijk = grid.cell_ijk(c);
+                let mut lo = [0.0; 3];
+                for a in 0..3 {
+                    lo[a] = grid.origin[a] + ijk[a] as f64 * grid.h[a];
+                }
+                let centre = grid.cell_centre(ijk);
+                let d = f(centre);
+                let r = half_diagonal(grid.h);
+                (box_fraction(f, lo, grid.h, CELL_DEPTH, d), d - r)
+            })
+            .collect();
+        let face_open = [0, 1, 2].map(|axis| {
+            (0..grid.nfaces(axis))
+                .into_par_iter()
+                .map(|i| {
+                    let ijk = grid.face_ijk(axis, i);
+                    let mut lo = [0.0; 3];
+                    let mut size = grid.h;
+                    for a in 0..3 {
+                        lo[a] = grid.origin[a] + ijk[a] as f64 * grid.h[a];
+                    }
+                    size[axis] = 0.0;
+                    let mut c = lo;
+                    for a in 0..3 {
+                        c[a] += 0.5 * size[a];
+                    }
+                    face_fraction(f, lo, size, axis, FACE_DEPTH, f(c))
+                })
+                .collect()
+        });
+        Fractions {
+            cell_open: cells.iter().map(|c| c.0).collect(),
+            face_open,
+            clearance: cells.iter().map(|c| c.1).collect(),
+        }
+    }
+}
+
+fn half_diagonal(size: Vec3) -> f64 {
+    0.5 * (size[0] * size[0] + size[1] * size[1] + size[2] * size[2]).sqrt()
+}
+
+/// Open fraction of the box `[lo, lo + size]` whose centre value is `d`.
+fn box_fraction<F: Fn(Vec3) -> f64>(f: &F, lo: Vec3, size: Vec3, depth: u32, d: f64) -> f64 {
+    let r = half_diagonal(size);
+    if d >= r {
+        return 1.0;
+    }
+    if d <= -r {
+        return 0.0;
+    }
+    if depth == 0 {
+        let s = (size[0] * size[1] * size[2]).cbrt();
+        return (0.5 + d / s).clamp(0.0, 1.0);
+    }
+    let half = [0.5 * size[0], 0.5 * size[1], 0.5 * size[2]];
+    let mut sum = 0.0;
+    for k in 0..8 {
+        let mut clo = lo;
+        let mut c = [0.0; 3];
+        for a in 0..3 {
+            if k & (1 << a) != 0 {
+                clo[a] += half[a];
+            }
+            c[a] = clo[a] + 0.5 * half[a];
+        }
+        sum += box_fraction(f, clo, half, depth - 1, f(c));
+    }
+    sum / 8.0
+}
+
+/// Open fraction of the face rectangle `[lo, lo + size]` (`size[axis] = 0`)
+/// whose centre value is `d`.
+fn face_fraction<F: Fn(Vec3) -> f64>(
+    f: &F,
+    lo: Vec3,
+    size: Vec3,
+    axis: usize,
+    depth: u32,
+    d: f64,
+) -> f64 {
+    let r = half_diagonal(size);
+    if d >= r {
+        return 1.0;
+    }
+    if d <= -r {
+        return 0.0;
+    }
+    let (b, c) = ((axis + 1) % 3, (axis + 2) % 3);
+    if depth == 0 {
+        let s = (size[b] * size[c]).sqrt();
+        return (0.5 + d / s).clamp(0.0, 1.0);
+    }
+    let mut half = size;
+    half[b] *= 0.5;
+    half[c] *= 0.5;
+    let mut sum = 0.0;
+    for k in 0..4 {
+        let mut clo = lo;
+        if k & 1 != 0 {
+            clo[b] += half[b];
+        }
+        if k & 2 != 0 {
+            clo[c] += half[c];
+        }
+        let mut cc = clo;
+        cc[b] += 0.5 * half[b];
+        cc[c] += 0.5 * half[c];
+        sum += face_fraction(f, clo, half, axis, depth - 1, f(cc));
+    }
+    sum / 4.0
+}
