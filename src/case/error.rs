@@ -340,21 +340,57 @@ impl<'a> Source<'a> {
         // Refine: name the unknown or missing key itself.
         let quoted = message.split('`').nth(1).map(str::to_string);
         let mut refined_span = span.clone();
+        // Errors inside arrays of tables (`[[solid]]`, `[[monitor]]`) may
+        // carry the span of the whole array, which locates the first
+        // element: the searches below also look through the whole top-level
+        // key when the deepest path has no match.
+        let top: Vec<Seg> = path.iter().take(1).cloned().collect();
         if let Some(q) = quoted {
             if message.starts_with("unknown field") {
                 let mut p = path.clone();
                 if !matches!(p.last(), Some(Seg::Key(k)) if *k == q) {
-                    p.push(Seg::Key(q));
+                    p.push(Seg::Key(q.clone()));
                     if let Some(doc) = &self.doc {
                         let (s, found) = item_span(doc, &p);
                         if found {
                             path = p;
                             refined_span = s;
+                        } else if let Some(node) = lookup(doc, &top) {
+                            // A key of a nested table (e.g. a shape inside a solid).
+                            let mut hits = Vec::new();
+                            collect_keys(node, &q, &mut top.clone(), &mut hits);
+                            if hits.len() == 1 {
+                                if let Some((hp, hs)) = hits.pop() {
+                                    path = hp;
+                                    refined_span = hs;
+                                }
+                            }
                         }
                     }
                 }
             } else if message.starts_with("missing field") {
                 path.push(Seg::Key(q));
+            } else if message.starts_with("unknown variant") {
+                if let Some(doc) = &self.doc {
+                    for base in [path.clone(), top.clone()] {
+                        let mut hits = Vec::new();
+                        if let Some(node) = lookup(doc, &base) {
+                            collect_matches(
+                                node,
+                                &Unexpected::Str(q.clone()),
+                                &mut base.clone(),
+                                &mut hits,
+                            );
+                        }
+                        if hits.len() == 1 {
+                            if let Some((hp, hs)) = hits.pop() {
+                                path = hp;
+                                refined_span = hs;
+                            }
+                            break;
+                        }
+                    }
+                }
             }
         }
         // Inside internally tagged tables (boundaries, sizes, regions,
@@ -362,14 +398,17 @@ impl<'a> Source<'a> {
         // the one leaf under it that holds the offending value.
         if message.starts_with("invalid type:") || message.starts_with("invalid value:") {
             if let (Some(doc), Some(unexpected)) = (&self.doc, unexpected_value(&message)) {
-                let mut hits = Vec::new();
-                if let Some(node) = lookup(doc, &path) {
-                    collect_matches(node, &unexpected, &mut path.clone(), &mut hits);
-                }
-                if hits.len() == 1 {
-                    if let Some((p, s)) = hits.pop() {
-                        path = p;
-                        refined_span = s;
+                for base in [path.clone(), top.clone()] {
+                    let mut hits = Vec::new();
+                    if let Some(node) = lookup(doc, &base) {
+                        collect_matches(node, &unexpected, &mut base.clone(), &mut hits);
+                    }
+                    if hits.len() == 1 {
+                        if let Some((p, s)) = hits.pop() {
+                            path = p;
+                            refined_span = s;
+                        }
+                        break;
                     }
                 }
             }
@@ -511,6 +550,61 @@ fn collect_in_item(
             }
         }
         Item::Value(v) => collect_in_value(v, u, path, hits),
+    }
+}
+
+/// Every key named `name` under `node`, with its path and the span of the key.
+fn collect_keys(
+    node: NodeRef,
+    name: &str,
+    path: &mut Vec<Seg>,
+    hits: &mut Vec<(Vec<Seg>, Option<Range<usize>>)>,
+) {
+    fn table(
+        t: &Table,
+        name: &str,
+        path: &mut Vec<Seg>,
+        hits: &mut Vec<(Vec<Seg>, Option<Range<usize>>)>,
+    ) {
+        for (k, item) in t.iter() {
+            path.push(Seg::Key(k.to_string()));
+            if k == name {
+                hits.push((path.clone(), t.key(k).and_then(|k| k.span())));
+            }
+            collect_keys(NodeRef::Item(item), name, path, hits);
+            path.pop();
+        }
+    }
+    match node {
+        NodeRef::Table(t) | NodeRef::Item(Item::Table(t)) => table(t, name, path, hits),
+        NodeRef::Item(Item::ArrayOfTables(a)) => {
+            for (i, t) in a.iter().enumerate() {
+                path.push(Seg::Index(i));
+                table(t, name, path, hits);
+                path.pop();
+            }
+        }
+        NodeRef::Item(Item::Value(v)) | NodeRef::Value(v) => match v {
+            Value::Array(a) => {
+                for (i, x) in a.iter().enumerate() {
+                    path.push(Seg::Index(i));
+                    collect_keys(NodeRef::Value(x), name, path, hits);
+                    path.pop();
+                }
+            }
+            Value::InlineTable(t) => {
+                for (k, x) in t.iter() {
+                    path.push(Seg::Key(k.to_string()));
+                    if k == name {
+                        hits.push((path.clone(), t.key(k).and_then(|k| k.span())));
+                    }
+                    collect_keys(NodeRef::Value(x), name, path, hits);
+                    path.pop();
+                }
+            }
+            _ => {}
+        },
+        NodeRef::Item(Item::None) => {}
     }
 }
 

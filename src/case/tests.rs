@@ -807,3 +807,277 @@ fn fill_placement_lattice_and_unknown_value() {
     let msg = e.to_string();
     assert!(msg.contains("random") && msg.contains("lattice"), "{msg}");
 }
+
+/// BASE with a 10 cm cube domain and the given solid tables.
+fn with_solids(solids: &str) -> String {
+    format!(
+        "{}{solids}",
+        BASE.replace("size = [0.02, 0.02, 0.1]", "size = [0.1, 0.1, 0.1]")
+    )
+}
+
+const HOPPER: &str = r#"
+[[solid]]
+name = "hopper"
+shape = "difference"
+base = { shape = "box", min = [0, 0, 0], max = ["10 cm", "10 cm", "10 cm"] }
+minus = [
+  { shape = "cylinder", start = ["5 cm", "5 cm", "6 cm"], end = ["5 cm", "5 cm", "11 cm"], radius = "4 cm" },
+  { shape = "frustum", start = ["5 cm", "5 cm", "3 cm"], end = ["5 cm", "5 cm", "6 cm"], radius_start = "5 mm", radius_end = "4 cm" },
+]
+
+[[solid]]
+name = "gate"
+shape = "box"
+min = ["4 cm", "4 cm", "2.5 cm"]
+max = ["6 cm", "6 cm", "3 cm"]
+remove_at = "0.5 s"
+"#;
+
+#[test]
+fn solids_of_every_shape_and_csg() {
+    let s = ok(&with_solids(HOPPER));
+    assert_eq!(s.solids.len(), 2);
+    assert_eq!(s.solids[0].name, "hopper");
+    assert_eq!(s.solids[0].remove_at, None);
+    assert_eq!(s.solids[1].remove_at, Some(0.5));
+    match &s.solids[0].shape {
+        Shape::Difference { base, minus } => {
+            assert!(matches!(**base, Shape::Box { .. }));
+            assert_eq!(
+                minus[1],
+                Shape::Frustum {
+                    start: [0.05, 0.05, 0.03],
+                    end: [0.05, 0.05, 0.06],
+                    radius_start: 0.005,
+                    radius_end: 0.04
+                }
+            );
+        }
+        other => panic!("{other:?}"),
+    }
+    // Sub-tables work as well as inline tables; default names.
+    let s = ok(&with_solids(
+        r#"
+[[solid]]
+shape = "union"
+[[solid.shapes]]
+shape = "sphere"
+center = ["5 cm", "5 cm", "5 cm"]
+radius = "1 cm"
+[[solid.shapes]]
+shape = "half_space"
+point = [0, 0, "1 cm"]
+normal = [0, 0, 2]
+
+[[solid]]
+shape = "complement"
+of = { shape = "intersection", shapes = [{ shape = "box", min = [0, 0, 0], max = [1, 1, 1] }] }
+"#,
+    ));
+    assert_eq!(s.solids[0].name, "solid0");
+    assert_eq!(s.solids[1].name, "solid1");
+    match &s.solids[0].shape {
+        Shape::Union(v) => assert_eq!(
+            v[1],
+            Shape::HalfSpace {
+                point: [0.0, 0.0, 0.01],
+                normal: [0.0, 0.0, 1.0]
+            }
+        ),
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn transforms_rotate_then_translate() {
+    let s = ok(&with_solids(
+        r#"
+[[solid]]
+shape = "box"
+min = [-0.02, -0.01, -0.01]
+max = [0.02, 0.01, 0.01]
+rotate = { axis = [0, 0, 1], angle = "90 deg" }
+translate = ["5 cm", "5 cm", "5 cm"]
+"#,
+    ));
+    let Shape::Transformed { transform, .. } = &s.solids[0].shape else {
+        panic!("{:?}", s.solids[0].shape)
+    };
+    // (0.02, 0, 0) → rotated to (0, 0.02, 0) → moved to (0.05, 0.07, 0.05).
+    let p = transform.apply([0.02, 0.0, 0.0]);
+    for (a, b) in p.iter().zip([0.05, 0.07, 0.05]) {
+        assert!((a - b).abs() < 1e-15, "{p:?}");
+    }
+    // Rotation about a point.
+    let s = ok(&with_solids(
+        r#"
+[[solid]]
+shape = "cylinder"
+start = [0.05, 0.05, 0.0]
+end = [0.05, 0.05, 0.1]
+radius = 0.01
+rotate = { axis = [1, 0, 0], angle = 1.5707963267948966, about = [0.05, 0.05, 0.05] }
+"#,
+    ));
+    let Shape::Transformed { transform, .. } = &s.solids[0].shape else {
+        panic!()
+    };
+    let p = transform.apply([0.05, 0.05, 0.0]);
+    for (a, b) in p.iter().zip([0.05, 0.1, 0.05]) {
+        assert!((a - b).abs() < 1e-15, "{p:?}");
+    }
+}
+
+#[test]
+fn solid_errors() {
+    let cyl = |extra: &str| {
+        with_solids(&format!(
+            "[[solid]]\nshape = \"cylinder\"\nstart = [0, 0, 0]\nend = [0, 0, 0.1]\nradius = 0.01\n{extra}"
+        ))
+    };
+    assert_err(
+        &cyl("").replace("radius = 0.01", "radius = \"-1 cm\""),
+        &["`solid[0].radius` = \"-1 cm\"", "must be > 0"],
+    );
+    assert_err(
+        &cyl("").replace("end = [0, 0, 0.1]", "end = [0, 0, 0]"),
+        &["`solid[0].end`", "zero axis"],
+    );
+    assert_err(
+        &cyl("remove_at = \"-1 s\""),
+        &["`solid[0].remove_at`", "> 0"],
+    );
+    assert_err(&cyl("remove_at = \"1 m\""), &["wrong unit dimension"]);
+    assert_err(
+        &cyl("rotate = { axis = [0, 0, 0], angle = \"1 deg\" }"),
+        &["`solid[0].rotate.axis`", "non-zero"],
+    );
+    assert_err(
+        &cyl("rotate = { axis = [0, 0, 1], angle = \"1 cm\" }"),
+        &["`solid[0].rotate.angle`", "an angle"],
+    );
+    assert_err(
+        &with_solids("[[solid]]\nshape = \"frustum\"\nstart = [0, 0, 0]\nend = [0, 0, 1]\nradius_start = 0\nradius_end = 0\n"),
+        &["`solid[0].radius_end`", "cannot both be 0"],
+    );
+    assert_err(
+        &with_solids("[[solid]]\nshape = \"half_space\"\npoint = [0, 0, 0]\nnormal = [0, 0, 0]\n"),
+        &["`solid[0].normal`", "non-zero"],
+    );
+    assert_err(
+        &with_solids("[[solid]]\nshape = \"union\"\nshapes = []\n"),
+        &["`solid[0].shapes`", "at least one"],
+    );
+    assert_err(
+        &with_solids("[[solid]]\nshape = \"difference\"\nbase = { shape = \"box\", min = [0, 0, 0], max = [1, 1, 1], remove_at = 1 }\nminus = [{ shape = \"sphere\", center = [0, 0, 0], radius = 1 }]\n"),
+        &["`solid[0].base.remove_at`", "belongs to the [[solid]] table"],
+    );
+    assert_err(
+        &format!(
+            "{}{}",
+            with_solids(HOPPER),
+            "[[solid]]\nname = \"gate\"\nshape = \"sphere\"\ncenter = [0, 0, 0]\nradius = 1\n"
+        ),
+        &["`solid[2].name`", "already used by solid[1]"],
+    );
+    assert_err(
+        &with_solids("[[solid]]\nshape = \"sphere\"\ncenter = [1, 1, 1]\nradius = 0.1\n"),
+        &["`solid[0]`", "does not intersect"],
+    );
+    assert_err(
+        &with_solids("[[solid]]\nshape = \"cone\"\n"),
+        &[
+            "`solid[0].shape` = \"cone\"",
+            "unknown variant `cone`",
+            "`frustum`",
+        ],
+    );
+    assert_err(
+        &with_solids("[[solid]]\nshape = \"stl\"\nfile = \"x.stl\"\nunit = \"furlong\"\n"),
+        &["`solid[0].unit`", "unknown unit"],
+    );
+}
+
+/// ASCII STL of the box [lo, hi], outward.
+fn box_stl(lo: [f64; 3], hi: [f64; 3], drop_last: bool) -> String {
+    let v = |i: usize| {
+        [
+            if i & 1 == 0 { lo[0] } else { hi[0] },
+            if i & 2 == 0 { lo[1] } else { hi[1] },
+            if i & 4 == 0 { lo[2] } else { hi[2] },
+        ]
+    };
+    let quads = [
+        [0, 2, 3, 1],
+        [4, 5, 7, 6],
+        [0, 1, 5, 4],
+        [2, 6, 7, 3],
+        [0, 4, 6, 2],
+        [1, 3, 7, 5],
+    ];
+    let mut s = String::from("solid box\n");
+    let mut tris = Vec::new();
+    for q in quads {
+        tris.push([q[0], q[1], q[2]]);
+        tris.push([q[0], q[2], q[3]]);
+    }
+    if drop_last {
+        tris.pop();
+    }
+    for t in tris {
+        s.push_str("facet normal 0 0 0\nouter loop\n");
+        for i in t {
+            let p = v(i);
+            s.push_str(&format!("vertex {} {} {}\n", p[0], p[1], p[2]));
+        }
+        s.push_str("endloop\nendfacet\n");
+    }
+    s.push_str("endsolid box\n");
+    s
+}
+
+#[test]
+fn stl_solids_are_read_relative_to_the_case_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let sub = dir.path().join("meshes");
+    std::fs::create_dir(&sub).unwrap();
+    std::fs::write(
+        sub.join("block.stl"),
+        box_stl([10.0, 10.0, 0.0], [90.0, 90.0, 20.0], false),
+    )
+    .unwrap();
+    std::fs::write(
+        sub.join("open.stl"),
+        box_stl([10.0, 10.0, 0.0], [90.0, 90.0, 20.0], true),
+    )
+    .unwrap();
+    std::fs::write(sub.join("junk.stl"), "hello").unwrap();
+    let case = dir.path().join("case.toml");
+    let write = |extra: &str| {
+        std::fs::write(&case, with_solids(extra)).unwrap();
+        crate::case::load_case(&case)
+    };
+    let (s, _) = write("[[solid]]\nshape = \"stl\"\nfile = \"meshes/block.stl\"\nunit = \"mm\"\n")
+        .unwrap_or_else(|e| panic!("{e}"));
+    let Shape::Mesh(m) = &s.solids[0].shape else {
+        panic!()
+    };
+    assert_eq!((m.vertices.len(), m.triangles.len()), (8, 12));
+    assert!(m.vertices.iter().any(|v| *v == [0.09, 0.09, 0.02]));
+    let msg = |extra: &str| write(extra).unwrap_err().to_string();
+    let m = msg("[[solid]]\nshape = \"stl\"\nfile = \"meshes/none.stl\"\n");
+    assert!(
+        m.contains("`solid[0].file`")
+            && m.contains("cannot read STL file")
+            && m.contains("meshes/none.stl"),
+        "{m}"
+    );
+    let m = msg("[[solid]]\nshape = \"stl\"\nfile = \"meshes/open.stl\"\n");
+    assert!(
+        m.contains("not watertight") && m.contains("3 edge(s)"),
+        "{m}"
+    );
+    let m = msg("[[solid]]\nshape = \"stl\"\nfile = \"meshes/junk.stl\"\n");
+    assert!(m.contains("not an STL file"), "{m}");
+}
