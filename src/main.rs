@@ -4,12 +4,15 @@
 
 use clap::{Parser, Subcommand};
 use cpfd::case::load_case;
+use cpfd::case::units::{parse_quantity, Dimension};
 use cpfd::driver::{self, RunError};
+use cpfd::geometry::triangulate::{wall_surfaces, ExportSpec};
+use cpfd::io::{write_stl, StlFormat};
 use cpfd::scene::{Boundary, Hindrance, Scene};
 use cpfd::solver::Simulation;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
@@ -42,6 +45,29 @@ enum Command {
         /// The case file (TOML).
         case: PathBuf,
     },
+    /// Write the case's solids as a closed, outward-oriented STL surface
+    /// (marching tetrahedra of the walls' distance; see `cpfd::geometry::triangulate`).
+    ExportStl {
+        /// The case file (TOML).
+        case: PathBuf,
+        /// The STL file to write.
+        out: PathBuf,
+        /// Triangulation grid spacing, a length such as "0.5 mm" (default: half the smallest cell spacing).
+        #[arg(long)]
+        spacing: Option<String>,
+        /// Export the walls present at this time, e.g. "1 s" (default 0: gates included).
+        #[arg(long)]
+        time: Option<String>,
+        /// Margin around the domain box the walls are clipped to, a length (default: two spacings).
+        #[arg(long)]
+        margin: Option<String>,
+        /// ASCII instead of binary STL.
+        #[arg(long)]
+        ascii: bool,
+        /// One file per solid, OUT with `-<solid name>` before the extension, instead of their union.
+        #[arg(long)]
+        split: bool,
+    },
 }
 
 const EXIT_SOLVER: u8 = 1;
@@ -59,6 +85,25 @@ fn main() -> ExitCode {
     match cli.command {
         Command::Run { case, out, quiet } => run(case, out, quiet),
         Command::Check { case } => check(case),
+        Command::ExportStl {
+            case,
+            out,
+            spacing,
+            time,
+            margin,
+            ascii,
+            split,
+        } => export_stl(
+            &case,
+            &out,
+            ExportOptions {
+                spacing,
+                time,
+                margin,
+                ascii,
+                split,
+            },
+        ),
     }
 }
 
@@ -237,5 +282,81 @@ fn check(case: PathBuf) -> ExitCode {
         mem.per_parcel,
         mem.per_cell
     );
+    ExitCode::SUCCESS
+}
+
+struct ExportOptions {
+    spacing: Option<String>,
+    time: Option<String>,
+    margin: Option<String>,
+    ascii: bool,
+    split: bool,
+}
+
+/// A non-negative quantity option such as `--spacing "0.5 mm"`.
+fn quantity(s: &Option<String>, d: Dimension, what: &str) -> Result<Option<f64>, String> {
+    s.as_ref()
+        .map(|t| match parse_quantity(t, d) {
+            Ok(v) if v >= 0.0 => Ok(v),
+            Ok(_) => Err(format!("--{what} {t:?} must be ≥ 0")),
+            Err(e) => Err(format!("--{what} {t:?}: {}", e.message(d))),
+        })
+        .transpose()
+}
+
+fn export_stl(case: &PathBuf, out: &Path, o: ExportOptions) -> ExitCode {
+    let (scene, _) = match load(case) {
+        Ok(v) => v,
+        Err(c) => return c,
+    };
+    let spec = (|| -> Result<ExportSpec, String> {
+        Ok(ExportSpec {
+            spacing: quantity(&o.spacing, Dimension::Length, "spacing")?,
+            time: quantity(&o.time, Dimension::Time, "time")?.unwrap_or(0.0),
+            margin: quantity(&o.margin, Dimension::Length, "margin")?,
+            split: o.split,
+        })
+    })();
+    let surfaces = match spec.and_then(|s| wall_surfaces(&scene, &s)) {
+        Ok(v) => v,
+        Err(e) => {
+            eprintln!("error: {}: {e}", case.display());
+            return ExitCode::from(EXIT_INPUT);
+        }
+    };
+    if surfaces.is_empty() {
+        eprintln!(
+            "error: {}: no wall inside the export region",
+            case.display()
+        );
+        return ExitCode::from(EXIT_INPUT);
+    }
+    let format = if o.ascii {
+        StlFormat::Ascii
+    } else {
+        StlFormat::Binary
+    };
+    for s in &surfaces {
+        let path = if o.split {
+            let stem = out.file_stem().unwrap_or_default().to_string_lossy();
+            let ext = out
+                .extension()
+                .map_or("stl".into(), |e| e.to_string_lossy());
+            out.with_file_name(format!("{stem}-{}.{ext}", s.name))
+        } else {
+            out.to_path_buf()
+        };
+        if let Err(e) = write_stl(&path, &s.mesh, &s.name, format) {
+            eprintln!("error: {e}");
+            return ExitCode::from(EXIT_SOLVER);
+        }
+        println!(
+            "{}: `{}`, {} triangles, closed and outward, enclosing {:.6e} m³",
+            path.display(),
+            s.name,
+            s.mesh.triangles.len(),
+            s.volume
+        );
+    }
     ExitCode::SUCCESS
 }

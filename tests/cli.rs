@@ -165,3 +165,114 @@ fn run_writes_every_output_file_and_balances_mass() {
         .unwrap()
         .starts_with("time [s],solids_mass_lower_half [kg],pressure_bottom [Pa]"));
 }
+
+const HOPPER_CASE: &str = r#"version = 1
+name = "hopper_walls"
+gravity = [0, 0, -9.81]
+
+[domain]
+origin = ["-3 cm", "-3 cm", 0]
+size = ["6 cm", "6 cm", "10 cm"]
+cells = [6, 6, 10]
+
+[[solid]]
+name = "walls"
+shape = "difference"
+base = { shape = "box", min = ["-4 cm", "-4 cm", "-1 cm"], max = ["4 cm", "4 cm", "11 cm"] }
+minus = [
+  { shape = "cylinder", start = [0, 0, "6 cm"], end = [0, 0, "11 cm"], radius = "2.5 cm" },
+  { shape = "frustum", start = [0, 0, "3 cm"], end = [0, 0, "6 cm"], radius_start = "5 mm", radius_end = "2.5 cm" },
+  { shape = "cylinder", start = [0, 0, "-1 cm"], end = [0, 0, "3 cm"], radius = "5 mm" },
+]
+
+[[solid]]
+name = "gate"
+shape = "cylinder"
+start = [0, 0, "2.5 cm"]
+end = [0, 0, "3 cm"]
+radius = "6 mm"
+remove_at = "0.5 s"
+
+[time]
+end = 1
+max_dt = 0.01
+"#;
+
+/// `export-stl` writes closed surfaces that read back as valid solids (the
+/// case reader's own STL check), per solid with `--split`, and leaves the
+/// gate out after its removal time.
+#[test]
+fn export_stl_writes_closed_surfaces_that_read_back() {
+    let tmp = tempfile::tempdir().unwrap();
+    let case = tmp.path().join("hopper.toml");
+    std::fs::write(&case, HOPPER_CASE).unwrap();
+    let out = tmp.path().join("walls.stl");
+    let o = cpfd()
+        .args(["export-stl"])
+        .arg(&case)
+        .arg(&out)
+        .args(["--spacing", "2 mm"])
+        .output()
+        .unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("closed and outward"), "{stdout}");
+    // The STL is accepted as a solid by a case file next to it.
+    let reread = tmp.path().join("reread.toml");
+    std::fs::write(
+        &reread,
+        "version = 1\ngravity = [0, 0, -9.81]\n[domain]\norigin = [\"-3 cm\", \"-3 cm\", 0]\nsize = [\"6 cm\", \"6 cm\", \"10 cm\"]\ncells = [6, 6, 10]\n[[solid]]\nshape = \"stl\"\nfile = \"walls.stl\"\n[time]\nend = 1\nmax_dt = 0.01\n",
+    )
+    .unwrap();
+    let o = cpfd().arg("check").arg(&reread).output().unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    // Split, ASCII, after the gate opened: only the walls.
+    let o = cpfd()
+        .args(["export-stl"])
+        .arg(&case)
+        .arg(&out)
+        .args(["--split", "--ascii", "--time", "1 s"])
+        .output()
+        .unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(tmp.path().join("walls-walls.stl").exists());
+    assert!(!tmp.path().join("walls-gate.stl").exists());
+    let text = std::fs::read_to_string(tmp.path().join("walls-walls.stl")).unwrap();
+    assert!(text.starts_with("solid walls\n"));
+    // Bad input exits 2.
+    for args in [
+        vec!["--spacing", "2 s"],
+        vec!["--spacing", "0 mm"],
+        vec!["--spacing", "1 um"],
+    ] {
+        let o = cpfd()
+            .args(["export-stl"])
+            .arg(&case)
+            .arg(&out)
+            .args(&args)
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(2), "{args:?}");
+        assert!(String::from_utf8_lossy(&o.stderr).starts_with("error: "));
+    }
+    let o = cpfd()
+        .args(["export-stl", "/nonexistent/case.toml", "x.stl"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+}

@@ -25,7 +25,7 @@ pub mod tracing;
 pub mod triangulate;
 
 use crate::grid::Grid;
-use crate::scene::{Boundary, SolidBody, Vec3};
+use crate::scene::{Boundary, Scene, SolidBody, Vec3};
 use fractions::Fractions;
 use sdf::{aabb_distance, Aabb, Sdf};
 
@@ -118,6 +118,33 @@ impl Geometry {
         };
         g.refresh(grid);
         g
+    }
+
+    /// The grid and the geometry of a scene, as the solver builds them.
+    pub fn for_scene(scene: &Scene) -> (Grid, Geometry) {
+        let g = &scene.grid;
+        let periodic = [0, 1, 2].map(|a| matches!(scene.boundaries[a][0], Boundary::Periodic));
+        let grid = Grid::new(g.origin, g.size, g.cells, periodic);
+        let geo = Geometry::new(&grid, &scene.boundaries, &scene.solids);
+        (grid, geo)
+    }
+
+    /// The domain box grown by `margin` [m] on every side (the default
+    /// region walls are exported in: surfaces just outside the domain keep
+    /// the other code's mesh generator from meeting a wall on its boundary).
+    pub fn domain_region(&self, margin: f64) -> Aabb {
+        (
+            [
+                self.lo[0] - margin,
+                self.lo[1] - margin,
+                self.lo[2] - margin,
+            ],
+            [
+                self.hi[0] + margin,
+                self.hi[1] + margin,
+                self.hi[2] + margin,
+            ],
+        )
     }
 
     /// Recomputes the open fractions and near-wall bounds for the bodies present.

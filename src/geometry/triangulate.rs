@@ -20,9 +20,10 @@ use std::collections::HashMap;
 
 use rayon::prelude::*;
 
+use super::mesh::close_check_and_orient;
 use super::sdf::{Aabb, Sdf};
 use super::Geometry;
-use crate::scene::{Shape, TriMesh, Vec3};
+use crate::scene::{Scene, Shape, TriMesh, Vec3};
 
 /// Cubes per block side.
 const BLOCK: usize = 8;
@@ -38,6 +39,78 @@ impl Geometry {
     pub fn triangulate_body(&self, i: usize, region: Aabb, spacing: f64) -> TriMesh {
         triangulate(&|x| self.body_distance(i, x), region, spacing)
     }
+}
+
+/// What to export ([`wall_surfaces`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ExportSpec {
+    /// Triangulation spacing [m]; `None`: half the smallest cell spacing.
+    pub spacing: Option<f64>,
+    /// Export the walls present at this time [s] (gates removed by then are left out).
+    pub time: f64,
+    /// Margin around the domain box the walls are clipped to [m]; `None`: two spacings.
+    pub margin: Option<f64>,
+    /// One surface per solid instead of the union of all.
+    pub split: bool,
+}
+
+/// Largest number of triangulation cubes an export may cover.
+pub const MAX_EXPORT_CUBES: f64 = 4e9;
+
+/// One exported surface: closed, outward, with the volume it encloses [m³].
+#[derive(Debug, Clone)]
+pub struct Surface {
+    /// The solid's name (`split`) or the case name (union).
+    pub name: String,
+    pub mesh: TriMesh,
+    pub volume: f64,
+}
+
+/// The walls of a scene as closed, outward triangle surfaces, clipped to
+/// the domain grown by the margin; solids with no wall in that region give
+/// no surface. Errors are bad requests (no solid, spacing not > 0 or too
+/// fine); a triangulation that failed its closedness check would be a bug
+/// and is reported as one.
+pub fn wall_surfaces(scene: &Scene, spec: &ExportSpec) -> Result<Vec<Surface>, String> {
+    if scene.solids.is_empty() {
+        return Err("the case has no [[solid]]: nothing to export".into());
+    }
+    let (grid, mut geo) = Geometry::for_scene(scene);
+    let spacing = spec.spacing.unwrap_or(0.5 * grid.min_spacing());
+    if !(spacing > 0.0 && spacing.is_finite()) {
+        return Err(format!("the spacing must be > 0, not {spacing}"));
+    }
+    geo.update(&grid, spec.time);
+    let region = geo.domain_region(spec.margin.unwrap_or(2.0 * spacing));
+    let cubes: f64 = (0..3)
+        .map(|a| (region.1[a] - region.0[a]) / spacing + 4.0)
+        .product();
+    if cubes > MAX_EXPORT_CUBES {
+        return Err(format!(
+            "spacing {spacing:e} m is too fine: {cubes:.3e} triangulation cubes (at most {MAX_EXPORT_CUBES:e})"
+        ));
+    }
+    let mut raw = Vec::new();
+    if spec.split {
+        for (i, s) in scene.solids.iter().enumerate() {
+            if geo.is_present(i) {
+                raw.push((s.name.clone(), geo.triangulate_body(i, region, spacing)));
+            }
+        }
+    } else {
+        raw.push((scene.name.clone(), geo.triangulate(region, spacing)));
+    }
+    let mut out = Vec::new();
+    for (name, mut mesh) in raw {
+        if mesh.triangles.is_empty() {
+            continue;
+        }
+        let volume = close_check_and_orient(&mut mesh).map_err(|e| {
+            format!("internal error: the triangulation of `{name}` is not closed: {e}")
+        })?;
+        out.push(Surface { name, mesh, volume });
+    }
+    Ok(out)
 }
 
 /// Global node id → (i, j, k) packing.

@@ -11,6 +11,7 @@
 //! | `results.h5` | [`hdf5`] | all frames, grid as root attributes |
 //! | `monitors.csv` | [`monitors`] | monitor samples with units in the header |
 //! | `summary.json` | [`summary`] | run summary |
+//! | `*.stl` (`cpfd export-stl`) | [`stl`] | the walls as closed triangle surfaces |
 //!
 //! Atomicity rule: a file under its final name is always complete. Files
 //! written in one go go through [`atomic::write_atomic`] (temporary file in
@@ -28,6 +29,7 @@ pub mod frame;
 pub mod hdf5;
 pub mod monitors;
 pub mod pvd;
+pub mod stl;
 pub mod summary;
 pub mod vtu;
 
@@ -37,5 +39,6 @@ pub use error::{IoError, Result};
 pub use frame::{Field, FieldData, Frame};
 pub use monitors::MonitorCsv;
 pub use pvd::{Part, Series};
+pub use stl::{write_stl, write_stl_solids, StlFormat};
 pub use summary::{sha256_hex, write_summary};
 pub use vtu::{write_grid_vtu, write_parcels_vtu};
