@@ -10,7 +10,8 @@
 //! its (geometric-mean) side, which is exact for a plane normal to an axis
 //! and second-order accurate otherwise. So a cell far from walls costs one
 //! distance evaluation, and a cut cell at most 8³ leaf evaluations (in
-//! practice about 4^depth, the leaves along the surface).
+//! practice about 4^depth, the leaves along the surface). Fractions within
+//! [`SNAP`] of 0 or 1 are snapped.
 
 use rayon::prelude::*;
 
@@ -21,6 +22,20 @@ use crate::scene::Vec3;
 pub const CELL_DEPTH: u32 = 3;
 /// Subdivision levels of a cut face: leaves of 1/16 of the face side.
 pub const FACE_DEPTH: u32 = 4;
+
+/// Fractions closer than this to 0 or 1 are snapped to it (round-off of
+/// the leaf estimate must not leave a cell 1e-15 open).
+pub const SNAP: f64 = 1e-9;
+
+fn snap(v: f64) -> f64 {
+    if v < SNAP {
+        0.0
+    } else if v > 1.0 - SNAP {
+        1.0
+    } else {
+        v
+    }
+}
 
 /// What the fluid and the parcels need from the solids on a grid.
 #[derive(Debug, Clone)]
@@ -44,25 +59,69 @@ impl Fractions {
 
     /// Computes all three from the conservative signed distance `f`.
     pub fn compute<F: Fn(Vec3) -> f64 + Sync>(grid: &Grid, f: &F) -> Fractions {
-        let cells: Vec<(f64, f64)> = (0..grid.ncells())
-            .into_par_iter()
-            .map(|c| {
+        let mut fr = Fractions::open(grid);
+        fr.recompute(grid, f, None);
+        fr
+    }
+
+    /// Recomputes the cells and faces that touch `region` (all of them for
+    /// `None`), leaving the others as they are.
+    pub fn recompute<F: Fn(Vec3) -> f64 + Sync>(
+        &mut self,
+        grid: &Grid,
+        f: &F,
+        region: Option<&super::sdf::Aabb>,
+    ) {
+        // Index range per axis of the cells touching the region.
+        let range = |a: usize| -> (usize, usize) {
+            match region {
+                None => (0, grid.n[a]),
+                Some((lo, hi)) => {
+                    let i0 = ((lo[a] - grid.origin[a]) / grid.h[a]).floor().max(0.0) as usize;
+                    let i1 =
+                        (((hi[a] - grid.origin[a]) / grid.h[a]).floor().max(-1.0) + 1.0) as usize;
+                    (i0.min(grid.n[a]), i1.min(grid.n[a]))
+                }
+            }
+        };
+        let r = [range(0), range(1), range(2)];
+        let touches = |ijk: [usize; 3], face_axis: Option<usize>| {
+            (0..3).all(|a| {
+                let (i0, i1) = r[a];
+                if face_axis == Some(a) {
+                    ijk[a] >= i0 && ijk[a] <= i1
+                } else {
+                    ijk[a] >= i0 && ijk[a] < i1
+                }
+            })
+        };
+        let hd = half_diagonal(grid.h);
+        self.cell_open
+            .par_iter_mut()
+            .zip(self.clearance.par_iter_mut())
+            .enumerate()
+            .for_each(|(c, (open, clear))| {
                 let ijk = grid.cell_ijk(c);
+                if !touches(ijk, None) {
+                    return;
+                }
                 let mut lo = [0.0; 3];
                 for a in 0..3 {
                     lo[a] = grid.origin[a] + ijk[a] as f64 * grid.h[a];
                 }
-                let centre = grid.cell_centre(ijk);
-                let d = f(centre);
-                let r = half_diagonal(grid.h);
-                (box_fraction(f, lo, grid.h, CELL_DEPTH, d), d - r)
-            })
-            .collect();
-        let face_open = [0, 1, 2].map(|axis| {
-            (0..grid.nfaces(axis))
-                .into_par_iter()
-                .map(|i| {
+                let d = f(grid.cell_centre(ijk));
+                *open = snap(box_fraction(f, lo, grid.h, CELL_DEPTH, d));
+                *clear = d - hd;
+            });
+        for axis in 0..3 {
+            self.face_open[axis]
+                .par_iter_mut()
+                .enumerate()
+                .for_each(|(i, open)| {
                     let ijk = grid.face_ijk(axis, i);
+                    if !touches(ijk, Some(axis)) {
+                        return;
+                    }
                     let mut lo = [0.0; 3];
                     let mut size = grid.h;
                     for a in 0..3 {
@@ -73,14 +132,8 @@ impl Fractions {
                     for a in 0..3 {
                         c[a] += 0.5 * size[a];
                     }
-                    face_fraction(f, lo, size, axis, FACE_DEPTH, f(c))
-                })
-                .collect()
-        });
-        Fractions {
-            cell_open: cells.iter().map(|c| c.0).collect(),
-            face_open,
-            clearance: cells.iter().map(|c| c.1).collect(),
+                    *open = snap(face_fraction(f, lo, size, axis, FACE_DEPTH, f(c)));
+                });
         }
     }
 }

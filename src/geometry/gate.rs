@@ -2,6 +2,8 @@
 //! e.g. the plug that opens a hopper orifice or the shim pulled out of a
 //! U-tube.
 
+use super::fractions::Fractions;
+use super::sdf::Aabb;
 use super::Geometry;
 use crate::grid::Grid;
 
@@ -9,9 +11,10 @@ impl Geometry {
     /// Removes every body whose `remove_at` ≤ `t` [s] and, if any was
     /// removed, recomputes [`cell_open`](Geometry::cell_open),
     /// [`face_open`](Geometry::face_open) and
-    /// [`wall_clearance`](Geometry::wall_clearance). Returns whether anything
-    /// changed. Cheap when nothing does (a loop over the bodies), so the
-    /// solver calls it once per step, with the time at the start of the step.
+    /// [`wall_clearance`](Geometry::wall_clearance) where they change (the
+    /// cells around the removed bodies). Returns whether anything changed.
+    /// Cheap when nothing does (a loop over the bodies), so the solver calls
+    /// it once per step, with the time at the start of the step.
     ///
     /// Removal only ever *opens* space: no parcel can find itself inside a
     /// solid because of it.
@@ -33,17 +36,53 @@ impl Geometry {
     ///
     /// Parcels need nothing: [`Geometry::move_parcel`] reads the new state.
     pub fn update(&mut self, grid: &Grid, t: f64) -> bool {
-        let mut changed = false;
+        let mut removed: Vec<Option<Aabb>> = Vec::new();
         for (b, s) in self.bodies.iter_mut().zip(&self.solids) {
             if b.present && s.remove_at.is_some_and(|r| t >= r) {
                 b.present = false;
-                changed = true;
+                removed.push(b.bounds);
             }
         }
-        if changed {
-            self.refresh(grid);
+        if removed.is_empty() {
+            return false;
         }
-        changed
+        if !self.any_present() {
+            self.refresh(grid);
+            return true;
+        }
+        // Removal only opens space: open fractions change only inside the
+        // removed bodies, and the clearances elsewhere, which can only have
+        // grown, remain valid lower bounds. So only the cells and faces
+        // touching the removed bodies' boxes (grown by two cells, to refresh
+        // the clearances next to them too) are recomputed; an unbounded body
+        // means all of them.
+        let region = removed
+            .iter()
+            .try_fold(None::<Aabb>, |acc, b| {
+                let b = (*b)?;
+                Some(Some(match acc {
+                    None => b,
+                    Some(a) => (
+                        [0, 1, 2].map(|k| a.0[k].min(b.0[k])),
+                        [0, 1, 2].map(|k| a.1[k].max(b.1[k])),
+                    ),
+                }))
+            })
+            .flatten()
+            .map(|(lo, hi)| {
+                let m = 2.0 * grid.h[0].max(grid.h[1]).max(grid.h[2]);
+                ([0, 1, 2].map(|k| lo[k] - m), [0, 1, 2].map(|k| hi[k] + m))
+            });
+        let mut fr = Fractions {
+            cell_open: std::mem::take(&mut self.cell_open),
+            face_open: std::mem::take(&mut self.face_open),
+            clearance: std::mem::take(&mut self.wall_clearance),
+        };
+        fr.recompute(grid, &|x| self.solid_distance(x), region.as_ref());
+        self.cell_open = fr.cell_open;
+        self.face_open = fr.face_open;
+        self.wall_clearance = fr.clearance;
+        true
     }
 
     /// The earliest removal time still to come [s], if any (lets a solver

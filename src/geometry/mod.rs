@@ -175,8 +175,10 @@ impl Geometry {
     pub fn solid_distance(&self, x: Vec3) -> f64 {
         let mut best = f64::INFINITY;
         for b in self.bodies.iter().filter(|b| b.present) {
+            // See `Sdf::Union`: skip bodies whose box is farther than `best`.
             if let Some(bb) = &b.bounds {
-                if aabb_distance(bb, x) >= best {
+                let db = aabb_distance(bb, x);
+                if db > 0.0 && db >= best {
                     continue;
                 }
             }

@@ -232,9 +232,13 @@ impl Sdf {
             Sdf::Union(v) => {
                 let mut best = f64::INFINITY;
                 for (s, b) in v {
-                    // The distance to a child's box bounds its distance from below.
+                    // Outside a child's box, the distance to the box bounds
+                    // the child's true distance from below: skip the child
+                    // when that cannot beat `best`. (Inside the box nothing is
+                    // known: the child may be deeper than `best`.)
                     if let Some(b) = b {
-                        if aabb_distance(b, x) >= best {
+                        let db = aabb_distance(b, x);
+                        if db > 0.0 && db >= best {
                             continue;
                         }
                     }

@@ -565,3 +565,28 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn local_gate_update_equals_a_fresh_computation() {
+    let g = Grid::new([0.0; 3], [1.0; 3], [12, 12, 12], [false; 3]);
+    let walls = body(hopper());
+    let gate = SolidBody {
+        name: "gate".into(),
+        shape: Shape::Cylinder {
+            start: [0.5, 0.5, 0.2],
+            end: [0.5, 0.5, 0.3],
+            radius: 0.1,
+        },
+        remove_at: Some(1.0),
+    };
+    let mut geo = Geometry::new(&g, &[[Boundary::Wall; 2]; 3], &[walls.clone(), gate]);
+    let before = geo.cell_open.clone();
+    assert!(geo.update(&g, 2.0));
+    let fresh = Geometry::new(&g, &[[Boundary::Wall; 2]; 3], &[walls]);
+    assert_eq!(geo.cell_open, fresh.cell_open);
+    assert_eq!(geo.face_open, fresh.face_open);
+    assert_ne!(geo.cell_open, before);
+    for (a, b) in geo.wall_clearance.iter().zip(&fresh.wall_clearance) {
+        assert!(a <= b, "clearance {a} above the fresh {b}");
+    }
+}
