@@ -5,7 +5,13 @@
 //! hierarchy (binary tree of boxes, median split on the longest axis, ≤ 4
 //! triangles per leaf; a query visits the nearer child first and prunes boxes
 //! farther than the best triangle so far), so a query costs O(log n) for
-//! points near the surface. The sign comes from the angle-weighted
+//! points near the surface. Away from the surface (more than one cell of a
+//! coarse 48-cell grid over the mesh), the answer comes in O(1) from that
+//! grid: a lower bound (the whole coarse cells between the point and any cell
+//! the surface may cross) with the exact sign (per connected region of such
+//! cells) — conservative, as the tracing needs, and it avoids the
+//! near-exhaustive searches from deep inside a closed surface. The sign of
+//! exact queries comes from the angle-weighted
 //! pseudo-normal of the nearest feature (face, edge or vertex), which is
 //! exact for closed, consistently oriented meshes (Bærentzen & Aanæs 2005,
 //! IEEE TVCG 11(3) 243–253).
@@ -238,13 +244,22 @@ enum Feature {
     Vertex(u8),
 }
 
-/// A triangle with the pseudo-normals of its features.
+/// A triangle with the pseudo-normals of its features (used while
+/// building; queries read the corners and the normals from separate arrays,
+/// so that the search touches 72 bytes per triangle).
 #[derive(Debug, Clone)]
 struct Tri {
     p: [Vec3; 3],
-    face_n: Vec3,
-    edge_n: [Vec3; 3],
-    vert_n: [Vec3; 3],
+    n: Normals,
+}
+
+/// Pseudo-normals of a triangle's face, edges (edge k from corner k to k + 1)
+/// and corners.
+#[derive(Debug, Clone)]
+struct Normals {
+    face: Vec3,
+    edge: [Vec3; 3],
+    vert: [Vec3; 3],
 }
 
 #[derive(Debug, Clone)]
@@ -258,9 +273,33 @@ struct Node {
 /// Signed distance to a closed, outward-oriented triangle mesh.
 #[derive(Debug, Clone)]
 pub struct MeshSdf {
-    tris: Vec<Tri>,
+    /// Triangle corners, in hierarchy (leaf) order.
+    corners: Vec<[Vec3; 3]>,
+    normals: Vec<Normals>,
     nodes: Vec<Node>,
+    coarse: Coarse,
 }
+
+/// Coarse cells over the mesh's box: which may contain the surface, and
+/// for the others a conservative distance and the sign. Points away from
+/// the surface are answered from here in O(1): a nearest-triangle search
+/// from deep inside a closed surface would visit most of it.
+#[derive(Debug, Clone)]
+struct Coarse {
+    lo: Vec3,
+    h: f64,
+    n: [usize; 3],
+    /// Per cell: 0 = may contain the surface (exact query); k ≥ 1 = the
+    /// Chebyshev distance in cells to the nearest such cell.
+    k: Vec<u16>,
+    /// Per cell away from the surface: +1 outside, −1 inside.
+    sign: Vec<i8>,
+    /// The mesh's box, for points outside the coarse grid.
+    bounds: Aabb,
+}
+
+/// Coarse cells along the longest side of the mesh box.
+const COARSE_CELLS: f64 = 48.0;
 
 const LEAF_SIZE: usize = 4;
 
@@ -315,9 +354,11 @@ impl MeshSdf {
                 };
                 Tri {
                     p: m.corners(t),
-                    face_n: face_n[t],
-                    edge_n: [e(0), e(1), e(2)],
-                    vert_n: tri.map(|v| vert_n[v as usize]),
+                    n: Normals {
+                        face: face_n[t],
+                        edge: [e(0), e(1), e(2)],
+                        vert: tri.map(|v| vert_n[v as usize]),
+                    },
                 }
             })
             .collect();
@@ -329,17 +370,177 @@ impl MeshSdf {
         let mut nodes = Vec::with_capacity(2 * nt / LEAF_SIZE + 1);
         nodes.push(empty);
         build(&mut tris, 0, nt, &mut nodes, 0);
-        MeshSdf { tris, nodes }
+        let bounds = nodes[0].bounds;
+        let tri_bounds_all: Vec<Aabb> = tris.iter().map(tri_bounds).collect();
+        let mut sdf = MeshSdf {
+            corners: tris.iter().map(|t| t.p).collect(),
+            normals: tris.into_iter().map(|t| t.n).collect(),
+            nodes,
+            coarse: Coarse {
+                lo: bounds.0,
+                h: 1.0,
+                n: [0; 3],
+                k: Vec::new(),
+                sign: Vec::new(),
+                bounds,
+            },
+        };
+        sdf.coarse = sdf.build_coarse(bounds, &tri_bounds_all);
+        sdf
     }
 
-    /// Exact signed distance [m] (negative inside).
+    fn build_coarse(&self, bounds: Aabb, tri_boxes: &[Aabb]) -> Coarse {
+        let ext = (0..3)
+            .map(|a| bounds.1[a] - bounds.0[a])
+            .fold(0.0f64, f64::max)
+            .max(f64::MIN_POSITIVE);
+        let h = ext / COARSE_CELLS;
+        // One cell of margin on every side.
+        let lo = [0, 1, 2].map(|a| bounds.0[a] - h);
+        let n = [0, 1, 2].map(|a| (((bounds.1[a] - bounds.0[a]) / h).ceil() as usize + 2).max(3));
+        let idx = |i: usize, j: usize, k: usize| i + n[0] * (j + n[1] * k);
+        let cell_of =
+            |x: f64, a: usize| (((x - lo[a]) / h).floor().max(0.0) as usize).min(n[a] - 1);
+        let total = n[0] * n[1] * n[2];
+        const FAR: u16 = u16::MAX;
+        let mut k = vec![FAR; total];
+        let mut queue = std::collections::VecDeque::new();
+        // Cells touching a triangle's box may contain the surface.
+        for (a, b) in tri_boxes {
+            let r0 = [0, 1, 2].map(|q| cell_of(a[q], q));
+            let r1 = [0, 1, 2].map(|q| cell_of(b[q], q));
+            for kk in r0[2]..=r1[2] {
+                for j in r0[1]..=r1[1] {
+                    for i in r0[0]..=r1[0] {
+                        let c = idx(i, j, kk);
+                        if k[c] != 0 {
+                            k[c] = 0;
+                            queue.push_back(c);
+                        }
+                    }
+                }
+            }
+        }
+        // Chebyshev distance to the surface cells (26-neighbour BFS).
+        while let Some(c) = queue.pop_front() {
+            let (i, j, kk) = (c % n[0], (c / n[0]) % n[1], c / (n[0] * n[1]));
+            for dk in -1i64..=1 {
+                for dj in -1i64..=1 {
+                    for di in -1i64..=1 {
+                        let (ii, jj, kn) = (i as i64 + di, j as i64 + dj, kk as i64 + dk);
+                        if ii < 0 || jj < 0 || kn < 0 {
+                            continue;
+                        }
+                        let (ii, jj, kn) = (ii as usize, jj as usize, kn as usize);
+                        if ii >= n[0] || jj >= n[1] || kn >= n[2] {
+                            continue;
+                        }
+                        let d = idx(ii, jj, kn);
+                        if k[d] == FAR {
+                            k[d] = k[c].saturating_add(1).min(FAR - 1);
+                            queue.push_back(d);
+                        }
+                    }
+                }
+            }
+        }
+        // Sign per 6-connected component of non-surface cells: one exact
+        // query at a cell next to the surface (cheap there).
+        let mut sign = vec![0i8; total];
+        for start in 0..total {
+            if k[start] == 0 || sign[start] != 0 {
+                continue;
+            }
+            let mut comp = vec![start];
+            sign[start] = 2; // visiting
+            let mut head = 0;
+            let mut probe = start;
+            while head < comp.len() {
+                let c = comp[head];
+                head += 1;
+                if k[c] < k[probe] {
+                    probe = c;
+                }
+                let (i, j, kk) = (c % n[0], (c / n[0]) % n[1], c / (n[0] * n[1]));
+                let mut visit = |ii: usize, jj: usize, kn: usize| {
+                    let d = idx(ii, jj, kn);
+                    if k[d] != 0 && sign[d] == 0 {
+                        sign[d] = 2;
+                        comp.push(d);
+                    }
+                };
+                if i > 0 {
+                    visit(i - 1, j, kk);
+                }
+                if i + 1 < n[0] {
+                    visit(i + 1, j, kk);
+                }
+                if j > 0 {
+                    visit(i, j - 1, kk);
+                }
+                if j + 1 < n[1] {
+                    visit(i, j + 1, kk);
+                }
+                if kk > 0 {
+                    visit(i, j, kk - 1);
+                }
+                if kk + 1 < n[2] {
+                    visit(i, j, kk + 1);
+                }
+            }
+            let (i, j, kk) = (probe % n[0], (probe / n[0]) % n[1], probe / (n[0] * n[1]));
+            let centre = [
+                lo[0] + (i as f64 + 0.5) * h,
+                lo[1] + (j as f64 + 0.5) * h,
+                lo[2] + (kk as f64 + 0.5) * h,
+            ];
+            let s = if self.exact(centre) < 0.0 { -1 } else { 1 };
+            for c in comp {
+                sign[c] = s;
+            }
+        }
+        Coarse {
+            lo,
+            h,
+            n,
+            k,
+            sign,
+            bounds,
+        }
+    }
+
+    /// Conservative signed distance [m] (negative inside): exact within a
+    /// coarse cell of the surface, a lower bound farther away (the distance
+    /// of the coarse cells in between), with the exact sign everywhere.
     pub fn signed_distance(&self, x: Vec3) -> f64 {
+        let c = &self.coarse;
+        let mut ijk = [0usize; 3];
+        for a in 0..3 {
+            let s = ((x[a] - c.lo[a]) / c.h).floor();
+            if !(s >= 0.0 && s < c.n[a] as f64) {
+                // Outside the coarse grid, hence outside the mesh's box.
+                return super::sdf::aabb_distance(&c.bounds, x);
+            }
+            ijk[a] = s as usize;
+        }
+        let i = ijk[0] + c.n[0] * (ijk[1] + c.n[1] * ijk[2]);
+        let k = c.k[i];
+        if k <= 1 {
+            return self.exact(x);
+        }
+        // Along some axis at least k − 1 whole cells separate x from every
+        // cell that may hold the surface.
+        f64::from(c.sign[i]) * f64::from(k - 1) * c.h
+    }
+
+    /// Exact signed distance [m] (negative inside), by the nearest triangle.
+    pub fn exact(&self, x: Vec3) -> f64 {
         let (d2, t, c, feat) = self.nearest(x);
-        let tri = &self.tris[t];
+        let tn = &self.normals[t];
         let n = match feat {
-            Feature::Face => tri.face_n,
-            Feature::Edge(k) => tri.edge_n[k as usize],
-            Feature::Vertex(k) => tri.vert_n[k as usize],
+            Feature::Face => tn.face,
+            Feature::Edge(k) => tn.edge[k as usize],
+            Feature::Vertex(k) => tn.vert[k as usize],
         };
         let d = d2.sqrt();
         if dot(sub(x, c), n) < 0.0 {
@@ -362,7 +563,7 @@ impl MeshSdf {
             }
             if node.count > 0 {
                 for t in node.start..node.start + node.count {
-                    let (c, f) = closest_on_triangle(x, &self.tris[t as usize].p);
+                    let (c, f) = closest_on_triangle(x, &self.corners[t as usize]);
                     let d = sub(x, c);
                     let d2 = dot(d, d);
                     if d2 < best.0 {
@@ -649,8 +850,18 @@ pub(crate) mod tests {
                 s = s.wrapping_mul(6364136223846793005).wrapping_add(1);
                 *c = (s >> 11) as f64 / (1u64 << 53) as f64 * 1.4 - 0.2;
             }
-            let (a, b) = (ms.signed_distance(x), exact.eval(x));
+            let (a, b) = (ms.exact(x), exact.eval(x));
             assert!((a - b).abs() < 1e-12, "{x:?}: mesh {a}, box {b}");
+            // The fast value: exact sign, never farther than the truth,
+            // exact near the surface.
+            let c = ms.signed_distance(x);
+            assert!(
+                c.signum() == b.signum() && c.abs() <= b.abs() + 1e-12,
+                "{x:?}: {c} vs {b}"
+            );
+            if b.abs() < 0.8 / COARSE_CELLS {
+                assert!((c - b).abs() < 1e-12, "{x:?}: {c} vs {b}");
+            }
         }
     }
 }

@@ -437,7 +437,9 @@ fn mesh_from_triangulation_reproduces_the_distance() {
     for _ in 0..5000 {
         let x = [rng.next(), rng.next(), rng.next()];
         let exact = sdf::norm(sdf::sub(x, [0.5; 3])) - 0.3;
-        let d = ms.signed_distance(x);
+        let d = ms.exact(x);
+        let fast = ms.signed_distance(x);
+        assert!(fast.signum() == d.signum() && fast.abs() <= d.abs() + 1e-15);
         // Chord error of a facet on a 30 cm sphere: facet edges are at most
         // the tetrahedron edge √3 h, so the sagitta is ≤ 3 h² / (8 r) = 1.25e-4 m.
         assert!((d - exact).abs() < 1.3e-4, "{x:?}: mesh {d}, exact {exact}");
