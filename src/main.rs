@@ -107,7 +107,7 @@ fn main() -> ExitCode {
     }
 }
 
-fn load(case: &PathBuf) -> Result<(Scene, String), ExitCode> {
+fn load(case: &Path) -> Result<(Scene, String), ExitCode> {
     load_case(case).map_err(|e| {
         eprintln!("error: {e}");
         ExitCode::from(EXIT_INPUT)
@@ -304,7 +304,7 @@ fn quantity(s: &Option<String>, d: Dimension, what: &str) -> Result<Option<f64>,
         .transpose()
 }
 
-fn export_stl(case: &PathBuf, out: &Path, o: ExportOptions) -> ExitCode {
+fn export_stl(case: &Path, out: &Path, o: ExportOptions) -> ExitCode {
     let (scene, _) = match load(case) {
         Ok(v) => v,
         Err(c) => return c,

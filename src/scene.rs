@@ -322,6 +322,7 @@ impl RigidTransform {
     }
 
     /// `self` after `first`: x ↦ self(first(x)).
+    #[allow(clippy::needless_range_loop)] // matrix product reads best indexed
     pub fn after(&self, first: &RigidTransform) -> RigidTransform {
         let mut r = [[0.0; 3]; 3];
         for i in 0..3 {
@@ -349,6 +350,7 @@ impl RigidTransform {
     }
 
     /// The inverse motion.
+    #[allow(clippy::needless_range_loop)] // transpose reads best indexed
     pub fn inverse(&self) -> RigidTransform {
         let mut rt = [[0.0; 3]; 3];
         for i in 0..3 {

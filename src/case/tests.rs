@@ -1064,7 +1064,7 @@ fn stl_solids_are_read_relative_to_the_case_file() {
         panic!()
     };
     assert_eq!((m.vertices.len(), m.triangles.len()), (8, 12));
-    assert!(m.vertices.iter().any(|v| *v == [0.09, 0.09, 0.02]));
+    assert!(m.vertices.contains(&[0.09, 0.09, 0.02]));
     let msg = |extra: &str| write(extra).unwrap_err().to_string();
     let m = msg("[[solid]]\nshape = \"stl\"\nfile = \"meshes/none.stl\"\n");
     assert!(

@@ -706,7 +706,7 @@ fn axis_ends(c: &Ctx, p: &P, start: &QVec, end: &QVec) -> R<(Vec3, Vec3)> {
     let e = c.qvec(&p.k("end"), end, Dimension::Length)?;
     let d = [e[0] - s[0], e[1] - s[1], e[2] - s[2]];
     let l = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-    if !(l > 1e-12 * (1.0 + s.iter().chain(&e).fold(0.0f64, |m, v| m.max(v.abs())))) {
+    if l <= 1e-12 * (1.0 + s.iter().chain(&e).fold(0.0f64, |m, v| m.max(v.abs()))) {
         return Err(c.err(
             &p.k("end"),
             "zero axis: `start` and `end` are the same point; the axis runs from start to end",

@@ -18,6 +18,8 @@
 //!
 //! Nothing here touches files: the case reader reads the bytes.
 
+#![allow(clippy::needless_range_loop)] // per-axis loops read best indexed
+
 use std::collections::HashMap;
 
 use super::sdf::{add, cross, dot, norm, scale, sub, Aabb};

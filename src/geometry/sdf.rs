@@ -21,6 +21,8 @@
 //!
 //! (The zero level set — the surface itself — is exact for all of them.)
 
+#![allow(clippy::needless_range_loop)] // per-axis loops read best indexed
+
 use std::sync::Arc;
 
 use super::mesh::MeshSdf;

@@ -28,6 +28,10 @@
 //! samples per segment) is that a parcel in a pathological corner may stop
 //! short of its full step; it never passes through a wall.
 
+// Per-axis loops read best indexed; `!(x > 0.0)` is meant: NaN must take
+// the safe branch.
+#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
+
 use super::sdf::{dot, norm};
 use super::Geometry;
 use crate::scene::Vec3;
@@ -172,7 +176,7 @@ impl Geometry {
     }
 
     fn bounce_face(&self, v: &mut Vec3, a: usize, en: f64, et: f64) {
-        v[a] = -en * v[a];
+        v[a] *= -en;
         let (b, c) = ((a + 1) % 3, (a + 2) % 3);
         v[b] *= et;
         v[c] *= et;

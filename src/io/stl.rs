@@ -171,7 +171,10 @@ mod tests {
             let vol = close_check_and_orient(&mut m).unwrap();
             approx::assert_relative_eq!(vol, 1e-3 / 6.0, max_relative = 1e-6);
             if f == StlFormat::Ascii {
-                assert_eq!(m, tetra(), "ASCII keeps f64 exactly");
+                let t = tetra();
+                for k in 0..4 {
+                    assert_eq!(m.corners(k), t.corners(k), "ASCII keeps f64 exactly");
+                }
             }
         }
     }
