@@ -58,11 +58,17 @@ fn along(x: Vec3, v: Vec3, t: f64) -> Vec3 {
 
 /// Result of tracing one straight segment.
 enum March {
-    /// The whole segment is open; its end point was sampled open.
-    Clear,
-    /// Contact at time `t` (an open point) with outward normal `n`; `entered`
-    /// when the path was found to enter the solid just after.
-    Contact { t: f64, n: Vec3, entered: bool },
+    /// The whole segment is open; its end point was sampled open, at distance `d_end`.
+    Clear { d_end: f64 },
+    /// Contact at time `t` (an open point at distance `d`) with outward
+    /// normal `n`; `entered` when the path was found to enter the solid just
+    /// after.
+    Contact {
+        t: f64,
+        d: f64,
+        n: Vec3,
+        entered: bool,
+    },
     /// Too many samples: stop at the open time `t`.
     Stalled { t: f64 },
 }
@@ -191,10 +197,17 @@ impl Geometry {
         en: f64,
         et: f64,
     ) -> WallOutcome {
-        if self.solid_distance(*x) <= 0.0 && !self.rescue(x, v) {
-            // Started inside and could not be pushed out: stay put.
-            return WallOutcome::Inside;
+        // The distance at the current position, and its normal when known
+        // (after a contact), carried from event to event.
+        let mut d_x = self.solid_distance(*x);
+        if d_x <= 0.0 {
+            if !self.rescue(x, v) {
+                // Started inside and could not be pushed out: stay put.
+                return WallOutcome::Inside;
+            }
+            d_x = self.solid_distance(*x);
         }
+        let mut n_x: Option<Vec3> = None;
         let mut remaining = dt;
         for _ in 0..MAX_EVENTS {
             if !(remaining > 0.0) {
@@ -205,16 +218,20 @@ impl Geometry {
                 break;
             }
             let (t_face, face) = self.first_face(x, v, remaining, true);
-            match self.march(*x, *v, speed, t_face) {
-                March::Clear => {
+            match self.march(*x, *v, speed, t_face, d_x, n_x) {
+                March::Clear { d_end } => {
                     *x = along(*x, *v, t_face);
+                    d_x = d_end;
+                    n_x = None;
                     remaining -= t_face;
                     let Some((a, side)) = face else { break };
                     if self.periodic[a] {
                         let mut w = *x;
                         w[a] = if side == 1 { self.lo[a] } else { self.hi[a] };
-                        if self.solid_distance(w) > 0.0 {
+                        let dw = self.solid_distance(w);
+                        if dw > 0.0 {
                             *x = w;
+                            d_x = dw;
                         } else {
                             // The other side is solid (a solid that is not
                             // periodic): bounce as off a wall.
@@ -227,13 +244,19 @@ impl Geometry {
                     }
                     let mut w = *x;
                     w[a] = if side == 1 { self.hi[a] } else { self.lo[a] };
-                    if self.solid_distance(w) > 0.0 {
-                        *x = w;
+                    if w != *x {
+                        let dw = self.solid_distance(w);
+                        if dw > 0.0 {
+                            *x = w;
+                            d_x = dw;
+                        }
                     }
                     self.bounce_face(v, a, en, et);
                 }
-                March::Contact { t, n, entered } => {
+                March::Contact { t, d, n, entered } => {
                     *x = along(*x, *v, t);
+                    d_x = d;
+                    n_x = Some(n);
                     remaining -= t;
                     let vn = dot(*v, n);
                     if vn < 0.0 {
@@ -297,36 +320,74 @@ impl Geometry {
         self.solid_distance(*x) > 0.0
     }
 
-    /// Traces the segment `x + v t`, `t ∈ [0, t_end]`, from the open point `x`.
-    fn march(&self, x: Vec3, v: Vec3, speed: f64, t_end: f64) -> March {
+    /// Outward unit normal at `p` where the distance `d` is known: forward
+    /// differences over the skin (3 evaluations).
+    fn normal_at(&self, p: Vec3, d: f64) -> Vec3 {
+        let h = self.skin;
+        let mut n = [0.0; 3];
+        for a in 0..3 {
+            let mut q = p;
+            q[a] += h;
+            n[a] = self.solid_distance(q) - d;
+        }
+        let l = norm(n);
+        if l > 0.0 && l.is_finite() {
+            [n[0] / l, n[1] / l, n[2] / l]
+        } else {
+            self.solid_normal(p)
+        }
+    }
+
+    /// Traces the segment `x + v t`, `t ∈ [0, t_end]`, from the open point
+    /// `x` whose distance `d_x` (and normal `n_x`, if known) are given.
+    fn march(
+        &self,
+        x: Vec3,
+        v: Vec3,
+        speed: f64,
+        t_end: f64,
+        d_x: f64,
+        n_x: Option<Vec3>,
+    ) -> March {
         let mut t = 0.0;
         let mut t_open = 0.0;
+        let mut d_open = d_x;
         let mut d_prev = f64::INFINITY;
-        for _ in 0..MAX_SAMPLES {
+        for sample in 0..MAX_SAMPLES {
             let p = along(x, v, t);
-            let d = self.solid_distance(p);
+            let d = if sample == 0 {
+                d_x
+            } else {
+                self.solid_distance(p)
+            };
             if d <= 0.0 {
-                let tc = self.bisect(x, v, speed, t_open, t);
-                let n = self.solid_normal(along(x, v, tc));
+                let (tc, dc) = self.bisect(x, v, speed, (t_open, d_open), t);
+                let n = self.normal_at(along(x, v, tc), dc);
                 return March::Contact {
                     t: tc,
+                    d: dc,
                     n,
                     entered: true,
                 };
             }
             t_open = t;
+            d_open = d;
             if d <= self.skin && d < d_prev {
-                let n = self.solid_normal(p);
+                let n = match (sample, n_x) {
+                    (0, Some(n)) => n,
+                    _ => self.normal_at(p, d),
+                };
                 if dot(v, n) < -GRAZING * speed {
                     return March::Contact {
                         t,
+                        d,
                         n,
                         entered: false,
                     };
                 }
             }
             if t >= t_end {
-                return March::Clear;
+                return March::Clear { d_end: d };
             }
             d_prev = d;
             t = (t + d.max(self.min_step) / speed).min(t_end);
@@ -334,8 +395,17 @@ impl Geometry {
         March::Stalled { t: t_open }
     }
 
-    /// Last open time of the bracket [open, closed] narrowed to the skin.
-    fn bisect(&self, x: Vec3, v: Vec3, speed: f64, mut open: f64, mut closed: f64) -> f64 {
+    /// Last open time of the bracket [open, closed] narrowed to the skin,
+    /// with its distance.
+    fn bisect(
+        &self,
+        x: Vec3,
+        v: Vec3,
+        speed: f64,
+        open: (f64, f64),
+        mut closed: f64,
+    ) -> (f64, f64) {
+        let (mut open, mut d_open) = open;
         for _ in 0..200 {
             if (closed - open) * speed <= 0.5 * self.skin {
                 break;
@@ -344,12 +414,14 @@ impl Geometry {
             if !(m > open && m < closed) {
                 break;
             }
-            if self.solid_distance(along(x, v, m)) > 0.0 {
+            let d = self.solid_distance(along(x, v, m));
+            if d > 0.0 {
                 open = m;
+                d_open = d;
             } else {
                 closed = m;
             }
         }
-        open
+        (open, d_open)
     }
 }
