@@ -16,6 +16,19 @@
 //!
 //! Solids with `remove_at` are *gates*: [`Geometry::update`] removes them
 //! when their time comes ([`gate`]).
+//!
+//! # What the solver uses
+//!
+//! | call | what | cost |
+//! |---|---|---|
+//! | [`Geometry::new`] / [`Geometry::for_scene`] | compile the solids, compute the fractions and near-wall bounds | once; ~0.5 s for 46 k cells of a hopper |
+//! | [`cell_open`](Geometry::cell_open), [`face_open`](Geometry::face_open) | open-volume / open-area fractions in [0, 1] | fields |
+//! | [`Geometry::move_parcel`] | move a parcel by v Δt, bouncing; never ends inside a solid | ~50 ns far from walls, ~1 µs at a wall |
+//! | [`Geometry::update`] | once per step, with the step's start time: remove gates whose time has come; `true` when the fractions changed (see its doc for what the solver must then do) | a loop over the bodies; a few ms when a gate goes |
+//! | [`Geometry::next_removal`] | the next gate time, to end a step on it | cheap |
+//! | [`Geometry::solid_distance`], [`Geometry::is_open`], [`Geometry::solid_normal`], [`Geometry::wall_nearby`] | point queries (placement, wall models) | 0.1–few µs |
+//!
+//! [`triangulate`] and [`mesh`] serve export and the case reader.
 
 pub mod fractions;
 pub mod gate;
@@ -210,6 +223,36 @@ impl Geometry {
         } else {
             [0.0, 0.0, 1.0]
         }
+    }
+
+    /// The nearest wall within `radius` [m] of `x`: the solids present and
+    /// the domain faces parcels bounce off (not periodic or outlet faces).
+    /// Returns its distance [m] (for solids the conservative distance, exact
+    /// close to a surface) and the unit normal pointing from the wall into
+    /// the fluid, or `None` when no wall is that close. One table lookup far
+    /// from the solids. Meant for wall models acting on parcels near a wall
+    /// (friction).
+    pub fn wall_nearby(&self, x: Vec3, radius: f64) -> Option<(f64, Vec3)> {
+        let mut best: Option<(f64, Vec3)> = None;
+        for a in 0..3 {
+            if self.periodic[a] {
+                continue;
+            }
+            for (side, d) in [(0, x[a] - self.lo[a]), (1, self.hi[a] - x[a])] {
+                if self.parcel_wall[a][side] && d < radius && best.is_none_or(|b| d < b.0) {
+                    let mut n = [0.0; 3];
+                    n[a] = if side == 0 { 1.0 } else { -1.0 };
+                    best = Some((d, n));
+                }
+            }
+        }
+        if self.any_present() && self.wall_clearance[self.cell_of(x)] < radius {
+            let d = self.solid_distance(x);
+            if d < radius && best.is_none_or(|b| d < b.0) {
+                best = Some((d, self.solid_normal(x)));
+            }
+        }
+        best
     }
 
     /// Is `x` in the open part of the domain (inside the box, outside every solid)?

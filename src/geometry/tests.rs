@@ -592,3 +592,25 @@ fn local_gate_update_equals_a_fresh_computation() {
         assert!(a <= b, "clearance {a} above the fresh {b}");
     }
 }
+
+#[test]
+fn nearest_wall_within_a_radius() {
+    let (_, geo) = geo_with(
+        1.0,
+        10,
+        vec![Shape::Sphere {
+            center: [0.5; 3],
+            radius: 0.2,
+        }],
+    );
+    // Next to the sphere: its distance and the radial normal.
+    let (d, n) = geo.wall_nearby([0.75, 0.5, 0.5], 0.1).unwrap();
+    approx::assert_relative_eq!(d, 0.05, epsilon = 1e-12);
+    approx::assert_relative_eq!(n[0], 1.0, epsilon = 1e-6);
+    // Next to the floor of the domain.
+    let (d, n) = geo.wall_nearby([0.1, 0.1, 0.02], 0.05).unwrap();
+    approx::assert_relative_eq!(d, 0.02, epsilon = 1e-12);
+    assert_eq!(n, [0.0, 0.0, 1.0]);
+    // Nothing that close.
+    assert!(geo.wall_nearby([0.1, 0.1, 0.5], 0.05).is_none());
+}
