@@ -16,7 +16,7 @@ export HDF5_USE_FILE_LOCKING=FALSE
 cargo build --release --bin cpfd --example settling_theory
 for h in gidaspow_ettehadieh richardson_zaki barnea_mizrahi; do
     case_file="$out/settling_davis_$h.toml"
-    sed -e "s/^hindrance = .*/hindrance = \"$h\"/" -e "s/^name = .*/name = \"settling_davis_$h\"/" \
+    sed -e "s/^hindrance = .*/hindrance = \"$h\"/" -e "0,/^name = .*/s//name = \"settling_davis_$h\"/" \
         cases/settling_davis.toml > "$case_file"
     if [ ! -f "$out/$h/summary.json" ]; then
         rm -rf "$out/$h"

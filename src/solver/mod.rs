@@ -37,6 +37,8 @@ pub enum DtLimit {
     FluidCfl,
     ParcelCfl,
     Viscous,
+    /// The step ends when a gate (a solid with `remove_at`) opens.
+    Gate,
     EndTime,
 }
 
@@ -47,6 +49,7 @@ impl std::fmt::Display for DtLimit {
             DtLimit::FluidCfl => "fluid CFL (time.cfl_fluid)",
             DtLimit::ParcelCfl => "parcel CFL (time.cfl_parcel)",
             DtLimit::Viscous => "explicit viscous stability",
+            DtLimit::Gate => "a gate opening (solid.remove_at)",
             DtLimit::EndTime => "end time",
         };
         f.write_str(s)
@@ -518,6 +521,13 @@ impl Simulation {
         if rate > 0.0 {
             take(t.cfl_parcel / rate, DtLimit::ParcelCfl);
         }
+        if let Some(tg) = self.geo.next_removal() {
+            let to_gate = tg - self.time;
+            if to_gate > 0.0 && to_gate < dt * (1.0 + 1e-9) {
+                dt = to_gate;
+                lim = DtLimit::Gate;
+            }
+        }
         let left = t.end - self.time;
         if left < dt * (1.0 + 1e-9) {
             dt = left.max(0.0);
@@ -716,10 +726,11 @@ impl Simulation {
 
     /// Advances one step of length `self.dt` (chosen by the previous step).
     pub fn step(&mut self) -> Result<(), SolverError> {
-        let dt = self.dt;
-        if dt <= 0.0 {
+        if self.dt <= 0.0 {
             return Ok(());
         }
+        self.open_gates();
+        let dt = self.dt;
         self.implicit_stress();
         self.parcel_forces();
         if self.fluid.is_some() {
@@ -771,6 +782,50 @@ impl Simulation {
             )));
         }
         Ok(())
+    }
+
+    /// Removes the solids whose time has come (gates), and brings every
+    /// quantity that depends on the open fractions up to date (the contract
+    /// of [`Geometry::update`]): the parcels are re-mapped, the momentum's
+    /// previous face fluid fraction is reset to the new one (opening space
+    /// is not a fluid source), the stress solve's links are rebuilt, and Δt
+    /// is chosen again.
+    fn open_gates(&mut self) {
+        if self.geo.next_removal().is_none_or(|t| self.time < t) {
+            return;
+        }
+        let closed: [Vec<bool>; 3] =
+            [0, 1, 2].map(|a| self.geo.face_open[a].iter().map(|o| *o <= 0.0).collect());
+        if !self.geo.update(&self.grid, self.time) {
+            return;
+        }
+        // Newly opened faces start with the fluid at rest.
+        if let Some(f) = self.fluid.as_mut() {
+            for a in 0..3 {
+                for (u, c) in f.u[a].iter_mut().zip(&closed[a]) {
+                    if *c {
+                        *u = 0.0;
+                    }
+                }
+            }
+        }
+        self.map_to_grid();
+        if let Some(f) = self.fluid.as_mut() {
+            for a in 0..3 {
+                let (new, old) = (&f.theta_ff[a], &mut f.theta_ff_old[a]);
+                old.copy_from_slice(new);
+            }
+        }
+        if self.packing.is_some() {
+            self.packing = Some(packing::Packing::new(
+                &self.grid,
+                &self.geo.cell_open,
+                &self.geo.face_open,
+            ));
+        }
+        let dt = self.dt;
+        self.choose_dt();
+        self.dt = self.dt.min(dt);
     }
 
     fn error(&self, message: String) -> SolverError {
