@@ -35,15 +35,28 @@ fn interface_height(sim: &Simulation, level: f64) -> f64 {
     f64::NAN
 }
 
+/// One cell across: the interface is one-dimensional by the symmetry of the
+/// problem, as in the Kynch theory it is checked against.
 #[test]
-#[ignore = "KNOWN FAILURE (issues 2/3): with 4 × 4 cells across, a lateral instability of the upper interface grows from round-off (e-folding ≈ 1.3 s at Δt = 15 ms with free-slip walls; later onset at smaller Δt: ≈ 12 s at 15 ms, ≈ 24 s at 3 ms) and mixes the column; one cell across is stable (verify_settling_davis)"]
 fn top_interface_falls_at_hindered_stokes_velocity() {
+    settle(1);
+}
+
+/// The same column resolved laterally.
+#[test]
+#[ignore = "KNOWN FAILURE (issues 2/3): with 4 × 4 cells across, a lateral instability of the upper interface grows from round-off (e-folding ≈ 1.3 s at Δt = 15 ms with free-slip walls; later onset at smaller Δt: ≈ 12 s at 15 ms, ≈ 24 s at 3 ms) and mixes the column: measured speed +134 %"]
+fn top_interface_falls_at_hindered_stokes_velocity_4x4_across() {
+    settle(4);
+}
+
+/// Runs the column with `nxy` × `nxy` cells across and asserts the speed.
+fn settle(nxy: usize) {
     let (rho_f, mu, rho_p, d, theta): (f64, f64, f64, f64, f64) =
         (992.0, 0.0667, 2440.0, 150e-6, 0.10);
     let vs = G * d * d * (rho_p - rho_f) / (18.0 * mu);
     let expect = vs * (1.0 - theta).powf(4.65);
     let (lx, lz, nz) = (0.02, 0.10, 40);
-    let mut s = base_scene([lx, lx, lz], [4, 4, nz], Some(liquid(rho_f, mu)));
+    let mut s = base_scene([lx, lx, lz], [nxy, nxy, nz], Some(liquid(rho_f, mu)));
     s.species = vec![species("glass", rho_p, d)];
     s.stress = Some(StressSpec {
         ps: 10.0,
