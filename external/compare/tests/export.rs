@@ -234,9 +234,13 @@ fn liggghts_runs_both_settling_cases_for_a_few_steps() {
 #[test]
 fn unsupported_scenes_are_refused_with_a_reason() {
     let mut scene = load(CI);
-    scene.solids.push(cpfd::scene::Solid::Box {
-        min: [0.0, 0.0, 0.0],
-        max: [0.01, 0.01, 0.01],
+    scene.solids.push(cpfd::scene::SolidBody {
+        name: "block".into(),
+        shape: cpfd::scene::Shape::Box {
+            min: [0.0, 0.0, 0.0],
+            max: [0.01, 0.01, 0.01],
+        },
+        remove_at: None,
     });
     let dir = tempfile::tempdir().unwrap();
     let e = mppic::export(&scene, dir.path(), &Default::default()).unwrap_err();
