@@ -57,8 +57,16 @@ def main(out, docs):
     fig.savefig(docs / "sedimentation_fronts.png", dpi=130)
 
     # The three regions: parcels of the default-law run at the middle output.
-    frames = sorted((out / LAWS[0][0]).glob("parcels_*.vtu"))
-    m = meshio.read(frames[len(frames) // 2 + 1] if len(frames) > 2 else frames[-1])
+    import re
+
+    run = out / LAWS[0][0]
+    pvd = (run / "series.pvd").read_text()
+    frames = [
+        (float(t), f)
+        for t, f in re.findall(r'timestep="([^"]+)"[^>]*file="(parcels_[^"]+)"', pvd)
+    ]
+    t_frame, name = frames[len(frames) // 2 + 1] if len(frames) > 2 else frames[-1]
+    m = meshio.read(run / name)
     x, z = m.points[:, 0], m.points[:, 2]
     sp = np.asarray(m.point_data["species"]).ravel()
     fig, ax = plt.subplots(figsize=(3.2, 7))
@@ -67,7 +75,7 @@ def main(out, docs):
         ax.scatter(100 * x[k], 100 * z[k], s=1, color=color, label=name)
     ax.set_xlabel("x [cm]")
     ax.set_ylabel("z [cm]")
-    ax.set_title(f"parcels, {frames[len(frames) // 2 + 1].stem}", fontsize=8)
+    ax.set_title(f"parcels at t = {t_frame:.0f} s (one cell across:\nthe lattice columns of the initial fill)", fontsize=7)
     ax.legend(fontsize=7, markerscale=5, loc="upper right")
     fig.tight_layout()
     fig.savefig(docs / "sedimentation_parcels.png", dpi=130)
