@@ -89,6 +89,14 @@ pub struct Fluid {
     /// sees this step's parcel motion rather than the previous step's.
     pub solids_coef: [Vec<f64>; 3],
     pub solids_flux: [Vec<f64>; 3],
+    /// How the solids flux answers the pressure correction: the parcels feel
+    /// the *new* pressure gradient (E6: −∇p^{n+1}/ρp), so their flux changes
+    /// by −`solids_mobility` ∇p', `solids_mobility` = Σ w Vp (1 − Δt D') Δt / (ρp Ω)
+    /// [m³ s/kg], set by the parcels.
+    pub solids_mobility: [Vec<f64>; 3],
+    /// The pressure gradient before this step's correction [Pa/m]: the parcels
+    /// add −(∇p^{n+1} − ∇p^n)/ρp to what they were given with ∇p^n.
+    pub grad_p_old: [Vec<f64>; 3],
     /// Pressure gradient at faces [Pa/m] (kept for the parcels).
     pub grad_p: [Vec<f64>; 3],
     uhat: [Vec<f64>; 3],
@@ -164,6 +172,8 @@ impl Fluid {
             src: faces(0.0),
             solids_coef: faces(0.0),
             solids_flux: faces(0.0),
+            solids_mobility: faces(0.0),
+            grad_p_old: faces(0.0),
             grad_p: faces(0.0),
             uhat: faces(0.0),
             d: faces(0.0),
@@ -552,10 +562,11 @@ impl Fluid {
                 } else {
                     h
                 };
-                *k = area
-                    * face_open[a][f]
-                    * (this.theta_ff[a][f].max(THETA_F_FLOOR) + this.solids_coef[a][f])
-                    * this.d[a][f]
+                // The mixture flux answers ∇p' through the fluid, whose own
+                // momentum feels (θf + C)∇p' once the parcels' reaction to the new
+                // pressure is included, and through the solids directly.
+                let c = this.theta_ff[a][f].max(THETA_F_FLOOR) + this.solids_coef[a][f];
+                *k = area * face_open[a][f] * (c * c * this.d[a][f] + this.solids_mobility[a][f])
                     / dist;
             });
             self.kf[a] = kf;
@@ -626,12 +637,17 @@ impl Fluid {
                     (None, None) => 0.0,
                 };
                 let _ = periodic;
-                *uf = uhat[f] - d[f] * g;
+                let c = this.theta_ff[a][f].max(THETA_F_FLOOR) + this.solids_coef[a][f];
+                *uf = uhat[f] - d[f] * c * g;
             });
             self.u[a] = u;
         }
         self.apply_fixed_faces(grid);
         self.sync_periodic(grid);
+        for a in 0..3 {
+            let (old, new) = (&mut self.grad_p_old[a], &self.grad_p[a]);
+            old.copy_from_slice(new);
+        }
         self.update_pressure_gradient(grid);
         for a in 0..3 {
             if let Some(i) = self.u[a].iter().position(|v| !v.is_finite()) {

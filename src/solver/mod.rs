@@ -216,9 +216,9 @@ impl Simulation {
             old_pos: Vec::new(),
             cell_dep: Deposit::new(nc, 1 + nsp),
             face_dep: [
-                Deposit::new(grid.nfaces(0), 4),
-                Deposit::new(grid.nfaces(1), 4),
-                Deposit::new(grid.nfaces(2), 4),
+                Deposit::new(grid.nfaces(0), 5),
+                Deposit::new(grid.nfaces(1), 5),
+                Deposit::new(grid.nfaces(2), 5),
             ],
             valid: FaceValidity { ends },
             grid,
@@ -617,6 +617,7 @@ impl Simulation {
                 let gpf = &fl.grad_p[a];
                 let (beta, src) = (&mut fl.beta[a], &mut fl.src[a]);
                 let (coef, sflux) = (&mut fl.solids_coef[a], &mut fl.solids_flux[a]);
+                let smob = &mut fl.solids_mobility[a];
                 dep.run(
                     p.len(),
                     |i| m.stencil(Lattice::Face(a), p.pos[i]),
@@ -633,6 +634,8 @@ impl Simulation {
                         v[1] = (mass * dpr[i] * x + sv * gp) / vol;
                         v[2] = sv * dt * dpr[i] / vol;
                         v[3] = sv * (1.0 - dt * dpr[i]) * x / vol;
+                        v[4] =
+                            sv * (1.0 - dt * dpr[i]) * dt / (rho_sp[p.species[i] as usize] * vol);
                         true
                     },
                     &mut [
@@ -640,6 +643,7 @@ impl Simulation {
                         src.as_mut_slice(),
                         coef.as_mut_slice(),
                         sflux.as_mut_slice(),
+                        smob.as_mut_slice(),
                     ],
                 );
                 self.face_dep[a] = dep;
@@ -649,6 +653,7 @@ impl Simulation {
                     sync_periodic_faces(&self.grid, a, &mut fl.src[a]);
                     sync_periodic_faces(&self.grid, a, &mut fl.solids_coef[a]);
                     sync_periodic_faces(&self.grid, a, &mut fl.solids_flux[a]);
+                    sync_periodic_faces(&self.grid, a, &mut fl.solids_mobility[a]);
                 }
             }
         }
@@ -667,7 +672,9 @@ impl Simulation {
             let fl = self.fluid.as_ref();
             let geo = &self.geo;
             let (dpr, acc) = (&self.dprime, &self.accel);
+            let rho_sp = &self.rho_species;
             let p = &mut self.parcels;
+            let species = &p.species;
             let pos = &mut p.pos;
             let vel = &mut p.vel;
             let exited = &mut self.exited;
@@ -677,14 +684,26 @@ impl Simulation {
                 .enumerate()
                 .for_each(|(i, ((x, v), ex))| {
                     let mut uf = [0.0; 3];
+                    // The new pressure gradient (E6): what the forces stage gave
+                    // with ∇p^n, corrected by −(∇p^{n+1} − ∇p^n)/ρp.
+                    let mut ac = acc[i];
                     if let Some(f) = fl {
+                        let rho_p = rho_sp[species[i] as usize];
                         for a in 0..3 {
-                            uf[a] = m.interpolate(Lattice::Face(a), &f.u[a], *x);
+                            let st = m.stencil(Lattice::Face(a), *x);
+                            let (mut dg, mut u) = (0.0, 0.0);
+                            for q in 0..8 {
+                                let k = st.idx[q];
+                                dg += st.w[q] * (f.grad_p[a][k] - f.grad_p_old[a][k]);
+                                u += st.w[q] * f.u[a][k];
+                            }
+                            uf[a] = u;
+                            ac[a] -= dg / rho_p;
                         }
                     }
                     for a in 0..3 {
-                        let xa = v[a] + dt * acc[i][a];
-                        v[a] += dt * (dpr[i] * (uf[a] - xa) + acc[i][a]);
+                        let xa = v[a] + dt * ac[a];
+                        v[a] += dt * (dpr[i] * (uf[a] - xa) + ac[a]);
                     }
                     *ex = geo.move_parcel(
                         x,
