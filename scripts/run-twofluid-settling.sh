@@ -11,6 +11,8 @@ source "$(dirname "$0")/external-common.sh"
 case_file="${1:-$root/cases/ci_settling_short.toml}"
 name="$(basename "$case_file" .toml)"
 out="${2:-$root/runs/external/two-fluid-$name}"
+# Absolute: the script cd's into it before converting the profiles.
+out="$(realpath -m "$out")"
 shift $(( $# > 2 ? 2 : $# ))
 bin="$(compare_bin)"
 command -v multiphaseEulerFoam >/dev/null || { echo "multiphaseEulerFoam not installed: run scripts/install-external.sh" >&2; exit 2; }
