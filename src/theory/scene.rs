@@ -79,37 +79,76 @@ pub struct FrontComparison {
     pub theory_lower: Option<super::interfaces::SpeedFit>,
 }
 
+/// The scene's `interfaces` monitor: which species it follows, at how many
+/// heights, and their plateau (fill) concentrations — what every source of
+/// fronts (the solver's monitor, another code's profiles, the theory) needs
+/// to apply the same rule.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InterfacesMonitor {
+    pub small: usize,
+    pub large: Option<usize>,
+    pub points: usize,
+    pub plateau_small: f64,
+    pub plateau_large: f64,
+}
+
+impl InterfacesMonitor {
+    /// The first `interfaces` monitor of `scene`.
+    pub fn of(scene: &Scene) -> Result<Self, String> {
+        use crate::scene::MonitorKind;
+        scene
+            .monitors
+            .iter()
+            .find_map(|m| match m.kind {
+                MonitorKind::Interfaces {
+                    small,
+                    large,
+                    points,
+                    plateau_small,
+                    plateau_large,
+                    ..
+                } => Some(InterfacesMonitor {
+                    small,
+                    large,
+                    points,
+                    plateau_small,
+                    plateau_large,
+                }),
+                _ => None,
+            })
+            .ok_or_else(|| "the case has no `interfaces` monitor".to_string())
+    }
+
+    /// The monitor's sample heights over the domain (as the solver places them).
+    pub fn heights(&self, scene: &Scene) -> Vec<f64> {
+        let g = &scene.grid;
+        super::interfaces::line_heights(g.origin[2], g.origin[2] + g.size[2], self.points)
+    }
+}
+
 /// Compares a run's interface heights (as the scene's `interfaces` monitor
-/// wrote them at `times`; `NaN` where not found) with the theory of the same
-/// scene, on the monitor's heights, with the monitor's rule, fitted over
-/// 10–70 % of the drop from the fill height to the final sediment height.
+/// wrote them at `times`, or as the same rule finds them in another code's
+/// profiles; `NaN` where not found) with the theory of the same scene, on
+/// the monitor's heights, with the monitor's rule, fitted over 10–70 % of
+/// the drop from the fill height to the final sediment height.
 pub fn compare_fronts(
     scene: &Scene,
     times: &[f64],
     upper: &[f64],
     lower: Option<&[f64]>,
 ) -> Result<FrontComparison, String> {
-    use super::interfaces::{fit_speed, line_heights, track_front, Rule, Window};
-    use crate::scene::MonitorKind;
-    let (small, large, points, p_small, p_large) = scene
-        .monitors
-        .iter()
-        .find_map(|m| match m.kind {
-            MonitorKind::Interfaces {
-                small,
-                large,
-                points,
-                plateau_small,
-                plateau_large,
-                ..
-            } => Some((small, large, points, plateau_small, plateau_large)),
-            _ => None,
-        })
-        .ok_or("the case has no `interfaces` monitor")?;
+    use super::interfaces::{fit_speed, track_front, Rule, Window};
+    let InterfacesMonitor {
+        small,
+        large,
+        plateau_small: p_small,
+        plateau_large: p_large,
+        ..
+    } = InterfacesMonitor::of(scene)?;
     let theta_cp = scene.stress.ok_or("no [stress]")?.theta_cp;
     let mut col = column_for_scene(scene, SUB_CLASSES, CELLS)?;
     let g = &scene.grid;
-    let z = line_heights(g.origin[2], g.origin[2] + g.size[2], points);
+    let z = InterfacesMonitor::of(scene)?.heights(scene);
     let mut prof_small = Vec::with_capacity(times.len());
     let mut prof_large = Vec::with_capacity(times.len());
     for &t in times {
