@@ -1,13 +1,15 @@
 //! Cross-code checks (issue 6): turns a cpfd case file into the inputs of
 //! other codes — OpenFOAM's MPPICFoam ([`mppic`]) and LIGGGHTS DEM
 //! ([`liggghts`]) — and reads their results back into the common
-//! `profiles.csv` ([`profiles`]).
+//! `profiles.csv` ([`profiles`]); [`fronts`] measures any run's interface
+//! speeds by cpfd's rule against the theory of the same case.
 
 // Loops over the three axes index several arrays at once; clearer as indices.
 #![allow(clippy::needless_range_loop)]
 
 pub mod error;
 pub mod foam;
+pub mod fronts;
 pub mod liggghts;
 pub mod meta;
 pub mod mppic;

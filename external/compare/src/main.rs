@@ -1,7 +1,7 @@
 //! `cpfd-compare`: exports cpfd cases to other codes and reads their results.
 
 use clap::{Parser, Subcommand, ValueEnum};
-use compare::{liggghts, mppic, profiles, twofluid};
+use compare::{fronts, liggghts, mppic, profiles, twofluid};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -82,6 +82,20 @@ enum Cmd {
         /// The exported and run folder (has export.json).
         rundir: PathBuf,
         /// Output file; default RUNDIR/profiles.csv.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Interface (layer) fall speeds of runs against the theory of the case:
+    /// cpfd run folders (monitors.csv, the `interfaces` monitor) or other
+    /// codes' run folders (profiles.csv, measured by the same rule).
+    Fronts {
+        /// The cpfd case file all runs were made from.
+        case: PathBuf,
+        /// Run folders.
+        #[arg(required = true)]
+        runs: Vec<PathBuf>,
+        /// Also write the table here: markdown if the name ends in `.md`,
+        /// else CSV.
         #[arg(long)]
         out: Option<PathBuf>,
     },
@@ -180,6 +194,28 @@ fn run(cli: Cli) -> Result<(), String> {
                 rows.len(),
                 times.len()
             );
+            Ok(())
+        }
+        Cmd::Fronts { case, runs, out } => {
+            let (scene, _) = cpfd::case::load_case(&case).map_err(|e| e.to_string())?;
+            let mut rows = Vec::new();
+            for dir in &runs {
+                let run = fronts::read_run(&scene, dir).map_err(|e| e.to_string())?;
+                let row = fronts::compare_run(&scene, &run)
+                    .map_err(|e| format!("{}: {e}", dir.display()))?;
+                rows.push(row);
+            }
+            let md = fronts::markdown(&rows);
+            print!("{md}");
+            if let Some(out) = out {
+                let text = if out.extension().is_some_and(|e| e == "md") {
+                    md
+                } else {
+                    fronts::csv(&rows)
+                };
+                compare::error::write_file(&out, &text).map_err(|e| e.to_string())?;
+                println!("wrote {}", out.display());
+            }
             Ok(())
         }
     }

@@ -1,0 +1,141 @@
+//! `cpfd-compare fronts`: the profile-to-front conversion on a synthetic
+//! `profiles.csv` (no external code needed).
+
+use compare::fronts::{self, Source};
+use compare::profiles::{self, Row};
+use cpfd::scene::Scene;
+use std::path::Path;
+
+fn davis() -> Scene {
+    let case = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../cases/ci_settling_davis.toml");
+    cpfd::case::load_case(&case).expect("case parses").0
+}
+
+/// Slab profile (the case's 40 cell layers) of a suspension of `plateau`
+/// from the floor up to `front`: each slab holds `plateau` times the part of
+/// it below the front, as binned particle centres of a sharp front would.
+fn slab_rows(time: f64, species: usize, front: f64, plateau: f64, h: f64, n: usize) -> Vec<Row> {
+    (0..n)
+        .map(|k| {
+            let (a, b) = (k as f64 * h, (k + 1) as f64 * h);
+            let filled = ((front - a) / h).clamp(0.0, 1.0);
+            let _ = b;
+            Row {
+                time,
+                z: (k as f64 + 0.5) * h,
+                species,
+                volume_fraction: plateau * filled,
+            }
+        })
+        .collect()
+}
+
+const VU: f64 = 0.2e-3; // upper front speed [m/s]
+const VL: f64 = 0.55e-3; // lower front speed [m/s]
+
+fn synthetic(times: &[f64]) -> Vec<Row> {
+    let (h, n) = (0.1 / 40.0, 40);
+    let mut rows = Vec::new();
+    for &t in times {
+        rows.extend(slab_rows(t, 0, 0.08 - VU * t, 0.03, h, n));
+        rows.extend(slab_rows(t, 1, 0.08 - VL * t, 0.01, h, n));
+    }
+    rows
+}
+
+#[test]
+fn interpolation_holds_the_end_values() {
+    let zc = [0.5, 1.5, 2.5];
+    let phi = [1.0, 3.0, 2.0];
+    assert_eq!(fronts::interpolate(&zc, &phi, 0.0), 1.0);
+    assert_eq!(fronts::interpolate(&zc, &phi, 1.0), 2.0);
+    assert_eq!(fronts::interpolate(&zc, &phi, 2.0), 2.5);
+    assert_eq!(fronts::interpolate(&zc, &phi, 9.0), 2.0);
+}
+
+#[test]
+fn fronts_of_a_synthetic_profile_are_found_within_a_slab() {
+    let scene = davis();
+    let h = 0.1 / 40.0;
+    let times: Vec<f64> = (0..=50).map(|i| 2.0 * i as f64).collect();
+    let rows = synthetic(&times);
+    let f = fronts::fronts_from_profiles(&scene, &rows).unwrap();
+    assert_eq!(f.times, times);
+    let lower = f.lower.as_ref().unwrap();
+    for (i, &t) in times.iter().enumerate() {
+        let (zu, zl) = (0.08 - VU * t, 0.08 - VL * t);
+        assert!(
+            (f.upper[i] - zu).abs() < 0.5 * h,
+            "t {t}: {} vs {zu}",
+            f.upper[i]
+        );
+        assert!(
+            (lower[i] - zl).abs() < 0.5 * h,
+            "t {t}: {} vs {zl}",
+            lower[i]
+        );
+    }
+    // A front exactly on a slab centre or boundary is found exactly.
+    let exact = [
+        slab_rows(0.0, 0, 0.05, 0.03, h, 40),
+        slab_rows(0.0, 1, 0.03125, 0.01, h, 40),
+    ]
+    .concat();
+    let f = fronts::fronts_from_profiles(&scene, &exact).unwrap();
+    assert!((f.upper[0] - 0.05).abs() < 1e-12, "{}", f.upper[0]);
+    assert!((f.lower.unwrap()[0] - 0.03125).abs() < 1e-12);
+}
+
+#[test]
+fn a_profiles_run_folder_is_compared_with_the_theory() {
+    let scene = davis();
+    let dir = tempfile::tempdir().unwrap();
+    let times: Vec<f64> = (0..=50).map(|i| 2.0 * i as f64).collect();
+    profiles::write_csv_file(&synthetic(&times), &dir.path().join("profiles.csv")).unwrap();
+    std::fs::write(
+        dir.path().join("run.json"),
+        "{\n  \"code\": \"synthetic\",\n  \"wall_time_s\": 12.5\n}\n",
+    )
+    .unwrap();
+    let run = fronts::read_run(&scene, dir.path()).unwrap();
+    assert_eq!(run.code, "synthetic");
+    assert_eq!(run.source, Source::Profiles);
+    assert_eq!(run.wall_time, Some(12.5));
+    let row = fronts::compare_run(&scene, &run).unwrap();
+    // The fitted speeds are the synthetic ones (the half-slab staircase of
+    // the detection averages out over the fit window).
+    let (u, l) = (row.cmp.run_upper.speed, row.cmp.run_lower.unwrap().speed);
+    assert!((u / VU - 1.0).abs() < 0.03, "upper {u}");
+    assert!((l / VL - 1.0).abs() < 0.03, "lower {l}");
+    // Theory of the Davis case: ≈ 0.19 and ≈ 0.55 mm/s.
+    assert!((row.cmp.theory_upper.speed - 0.19e-3).abs() < 0.02e-3);
+    assert!((row.cmp.theory_lower.unwrap().speed - 0.55e-3).abs() < 0.05e-3);
+    let md = fronts::markdown(std::slice::from_ref(&row));
+    assert!(md.contains("| synthetic |"), "{md}");
+    let csv = fronts::csv(&[row]);
+    assert_eq!(csv.lines().count(), 2);
+}
+
+#[test]
+fn a_cpfd_monitors_csv_is_read_as_it_is() {
+    let scene = davis();
+    let dir = tempfile::tempdir().unwrap();
+    let mut text = String::from("time [s],fronts_upper [m],fronts_lower [m],fronts_sediment [m]\n");
+    for i in 0..=50 {
+        let t = 2.0 * i as f64;
+        let lower = if i == 0 {
+            "NaN".to_string()
+        } else {
+            format!("{:?}", 0.08 - VL * t)
+        };
+        text.push_str(&format!("{t:?},{:?},{lower},0.0\n", 0.08 - VU * t));
+    }
+    std::fs::write(dir.path().join("monitors.csv"), text).unwrap();
+    let run = fronts::read_run(&scene, dir.path()).unwrap();
+    assert_eq!(run.code, "cpfd");
+    assert_eq!(run.source, Source::Monitors);
+    assert!(run.fronts.lower.as_ref().unwrap()[0].is_nan());
+    let row = fronts::compare_run(&scene, &run).unwrap();
+    approx::assert_relative_eq!(row.cmp.run_upper.speed, VU, max_relative = 1e-9);
+    approx::assert_relative_eq!(row.cmp.run_lower.unwrap().speed, VL, max_relative = 1e-9);
+}
