@@ -17,9 +17,8 @@ fn davis() -> Scene {
 fn slab_rows(time: f64, species: usize, front: f64, plateau: f64, h: f64, n: usize) -> Vec<Row> {
     (0..n)
         .map(|k| {
-            let (a, b) = (k as f64 * h, (k + 1) as f64 * h);
+            let a = k as f64 * h;
             let filled = ((front - a) / h).clamp(0.0, 1.0);
-            let _ = b;
             Row {
                 time,
                 z: (k as f64 + 0.5) * h,
