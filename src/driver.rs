@@ -64,7 +64,7 @@ pub struct Summary {
 }
 
 /// Progress callback: simulated time, end time, steps.
-pub type Progress<'a> = &'a mut dyn FnMut(&Simulation);
+pub type Progress<'a> = &'a mut (dyn FnMut(&Simulation) + Send);
 
 /// Reusable buffers for building output frames.
 #[derive(Default)]
@@ -245,7 +245,26 @@ pub fn default_out_dir(scene: &Scene) -> PathBuf {
 
 /// Runs `scene` to its end time, writing every output file into `out`.
 /// `case_text` is hashed into the summary.
+///
+/// The run executes on a worker thread of its own rayon pool (threads as
+/// `RAYON_NUM_THREADS` or the core count): parallel loops started from a
+/// worker are split in place, while each one started from outside a pool
+/// must be injected into it and waited for — on small grids that hand-off,
+/// repeated for every kernel of every CG iteration, cost more than the work
+/// (measured: 370 µs per pressure iteration on 40 cells with one thread).
 pub fn run(
+    scene: &Scene,
+    case_text: &str,
+    out: &Path,
+    progress: Progress,
+) -> Result<Summary, RunError> {
+    match rayon::ThreadPoolBuilder::new().build() {
+        Ok(pool) => pool.install(|| run_in_pool(scene, case_text, out, progress)),
+        Err(_) => run_in_pool(scene, case_text, out, progress),
+    }
+}
+
+fn run_in_pool(
     scene: &Scene,
     case_text: &str,
     out: &Path,
