@@ -10,9 +10,8 @@
 //! (`cpfd::theory::scene::compare_fronts`, as the validation test does).
 
 use cpfd::case::load_case;
-use cpfd::scene::MonitorKind;
-use cpfd::theory::interfaces::{detect_front, line_heights, Rule};
-use cpfd::theory::scene::{column_for_scene, CELLS, SUB_CLASSES};
+use cpfd::theory::interfaces::{detect_front, Rule};
+use cpfd::theory::scene::{column_for_scene, InterfacesMonitor, CELLS, SUB_CLASSES};
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
@@ -40,22 +39,15 @@ fn main() {
         .and_then(|v| v.parse().ok())
         .unwrap_or(scene.time.end);
     let samples: usize = args.get(3).and_then(|v| v.parse().ok()).unwrap_or(200);
-    let Some((small, large, points, p_small, p_large)) =
-        scene.monitors.iter().find_map(|m| match m.kind {
-            MonitorKind::Interfaces {
-                small,
-                large,
-                points,
-                plateau_small,
-                plateau_large,
-                ..
-            } => Some((small, large, points, plateau_small, plateau_large)),
-            _ => None,
-        })
-    else {
-        eprintln!("the case has no `interfaces` monitor");
-        std::process::exit(2);
+    let mon = match InterfacesMonitor::of(&scene) {
+        Ok(m) => m,
+        Err(e) => {
+            eprintln!("{e}");
+            std::process::exit(2);
+        }
     };
+    let (small, large, p_small, p_large) =
+        (mon.small, mon.large, mon.plateau_small, mon.plateau_large);
     let mut col = match column_for_scene(&scene, SUB_CLASSES, CELLS) {
         Ok(c) => c,
         Err(e) => {
@@ -63,8 +55,7 @@ fn main() {
             std::process::exit(2);
         }
     };
-    let g = &scene.grid;
-    let z = line_heights(g.origin[2], g.origin[2] + g.size[2], points);
+    let z = mon.heights(&scene);
     println!("time [s],upper [m],lower [m]");
     for i in 0..=samples {
         let t = end * i as f64 / samples as f64;

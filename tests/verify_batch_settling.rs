@@ -58,24 +58,8 @@ fn settle(nxy: usize) {
     let (lx, lz, nz) = (0.02, 0.10, 40);
     let mut s = base_scene([lx, lx, lz], [nxy, nxy, nz], Some(liquid(rho_f, mu)));
     s.species = vec![species("glass", rho_p, d)];
-    s.stress = Some(StressSpec {
-        ps: 10.0,
-        beta: 3.0,
-        theta_cp: 0.6,
-        epsilon: 1e-7,
-    });
-    s.fills = vec![Fill {
-        species: 0,
-        region: Region::Box {
-            min: [0.0; 3],
-            max: [lx, lx, 0.08],
-        },
-        volume_fraction: theta,
-        velocity: [0.0; 3],
-        placement: Placement::Lattice,
-        parcels: ParcelCount::PerCell(27.0),
-        tag: 0,
-    }];
+    s.stress = Some(hc_stress(10.0, 3.0, 0.6));
+    s.fills = vec![column_fill(lx, 0.08, theta, Placement::Lattice, 27.0)];
     s.time.max_dt = 0.5;
     let mut sim = Simulation::new(&s).unwrap();
     // Fit the interface speed over 20 %–80 % of the time it takes to fall 3 cm.

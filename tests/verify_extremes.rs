@@ -13,25 +13,9 @@ fn overpacked(fluid: Option<FluidSpec>, dt: f64) -> Simulation {
     let (lx, lz) = (0.02, 0.06);
     let mut s = base_scene([lx, lx, lz], [2, 2, 24], fluid);
     s.species = vec![species("glass", 2500.0, 500e-6)];
-    s.stress = Some(StressSpec {
-        ps: 10.0,
-        beta: 3.0,
-        theta_cp: 0.6,
-        epsilon: 1e-7,
-    });
+    s.stress = Some(hc_stress(10.0, 3.0, 0.6));
     // θp 0.66 with θcp 0.6: 10 % above close pack.
-    s.fills = vec![Fill {
-        species: 0,
-        region: Region::Box {
-            min: [0.0; 3],
-            max: [lx, lx, 0.02],
-        },
-        volume_fraction: 0.66,
-        velocity: [0.0; 3],
-        placement: Placement::Lattice,
-        parcels: ParcelCount::PerCell(27.0),
-        tag: 0,
-    }];
+    s.fills = vec![column_fill(lx, 0.02, 0.66, Placement::Lattice, 27.0)];
     s.time.max_dt = dt;
     let mut sim = Simulation::new(&s).unwrap();
     run_until(&mut sim, 0.5, |_| {});

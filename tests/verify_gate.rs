@@ -15,12 +15,7 @@ fn gate_holds_until_its_time_then_releases_the_column() {
     let (lx, lz) = (0.02, 0.1);
     let mut s = base_scene([lx, lx, lz], [2, 2, 20], None);
     s.species = vec![species("sand", 2650.0, 300e-6)];
-    s.stress = Some(StressSpec {
-        ps: 100.0,
-        beta: 3.0,
-        theta_cp: 0.6,
-        epsilon: 1e-7,
-    });
+    s.stress = Some(hc_stress(100.0, 3.0, 0.6));
     // A 5 mm slab across the column at z = 40–45 mm, removed at 0.1 s.
     let (gate_lo, gate_hi, t_open) = (0.040, 0.045, 0.1);
     s.solids = vec![SolidBody {

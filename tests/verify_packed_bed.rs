@@ -16,24 +16,8 @@ fn packed_bed_stays_put_and_stress_carries_buoyant_weight() {
     let mut s = base_scene([lx, lx, lz], [2, 2, nz], Some(liquid(rho_f, mu)));
     s.species = vec![species("glass", rho_p, d)];
     // Harris–Crighton constants in the range OpenFOAM's MPPIC tutorials use (targets.md).
-    s.stress = Some(StressSpec {
-        ps: 10.0,
-        beta: 3.0,
-        theta_cp: 0.6,
-        epsilon: 1e-7,
-    });
-    s.fills = vec![Fill {
-        species: 0,
-        region: Region::Box {
-            min: [0.0; 3],
-            max: [lx, lx, 0.025],
-        },
-        volume_fraction: 0.57,
-        velocity: [0.0; 3],
-        placement: Placement::Lattice,
-        parcels: ParcelCount::PerCell(16.0),
-        tag: 0,
-    }];
+    s.stress = Some(hc_stress(10.0, 3.0, 0.6));
+    s.fills = vec![column_fill(lx, 0.025, 0.57, Placement::Lattice, 16.0)];
     s.time.max_dt = 1e-3;
     let mut sim = Simulation::new(&s).unwrap();
     // Let the bed find its equilibrium, then watch it.

@@ -41,6 +41,9 @@ use crate::models::harris_crighton;
 use crate::scene::StressSpec;
 use rayon::prelude::*;
 
+// The constants below are project choices (numerical, not physical); the
+// unit tests and tests/verify_packed_bed.rs exercise them.
+
 /// The solve runs only when some cell's predicted fraction reaches this
 /// fraction of θcp; below it the stress (< 0.05 Ps for β ≥ 2) is taken from θ*.
 const DENSE_FRACTION: f64 = 0.3;

@@ -138,17 +138,18 @@ pub fn compare_fronts(
     lower: Option<&[f64]>,
 ) -> Result<FrontComparison, String> {
     use super::interfaces::{fit_speed, track_front, Rule, Window};
+    let mon = InterfacesMonitor::of(scene)?;
     let InterfacesMonitor {
         small,
         large,
         plateau_small: p_small,
         plateau_large: p_large,
         ..
-    } = InterfacesMonitor::of(scene)?;
+    } = mon;
     let theta_cp = scene.stress.ok_or("no [stress]")?.theta_cp;
     let mut col = column_for_scene(scene, SUB_CLASSES, CELLS)?;
     let g = &scene.grid;
-    let z = InterfacesMonitor::of(scene)?.heights(scene);
+    let z = mon.heights(scene);
     let mut prof_small = Vec::with_capacity(times.len());
     let mut prof_large = Vec::with_capacity(times.len());
     for &t in times {

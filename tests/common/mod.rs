@@ -99,3 +99,31 @@ pub fn assert_mass_balance(sim: &Simulation) {
         );
     }
 }
+
+/// Harris–Crighton stress with ε = 1e-7, the value of targets.md's table
+/// (OpenFOAM MPPIC tutorials and MFIX-PIC defaults).
+pub fn hc_stress(ps: f64, beta: f64, theta_cp: f64) -> StressSpec {
+    StressSpec {
+        ps,
+        beta,
+        theta_cp,
+        epsilon: 1e-7,
+    }
+}
+
+/// A fill of species 0 at rest in the box from the floor of an `lx` × `lx`
+/// column up to `top`, `ppc` parcels per cell.
+pub fn column_fill(lx: f64, top: f64, theta: f64, placement: Placement, ppc: f64) -> Fill {
+    Fill {
+        species: 0,
+        region: Region::Box {
+            min: [0.0; 3],
+            max: [lx, lx, top],
+        },
+        volume_fraction: theta,
+        velocity: [0.0; 3],
+        placement,
+        parcels: ParcelCount::PerCell(ppc),
+        tag: 0,
+    }
+}
