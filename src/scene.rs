@@ -22,6 +22,8 @@ pub struct Scene {
     pub drag: DragSpec,
     /// `None`: no interparticle normal stress (collisions off).
     pub stress: Option<StressSpec>,
+    /// `None`: no static/dynamic friction (method.md E13). Needs `stress`.
+    pub friction: Option<FrictionSpec>,
     pub walls: WallSpec,
     /// Solid bodies inside the domain (in addition to the domain's own walls).
     pub solids: Vec<SolidBody>,
@@ -210,6 +212,24 @@ pub struct StressSpec {
     pub theta_cp: f64,
     /// Small constant ε of the denominator floor [-].
     pub epsilon: f64,
+}
+
+/// Static/dynamic friction near close pack (method.md E13); see
+/// [`crate::models::friction`] for the model and the meaning of each constant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrictionSpec {
+    /// Static coefficient between particles [-] (≥ `dynamic_coefficient`).
+    pub static_coefficient: f64,
+    /// Dynamic coefficient between particles [-], reached when sliding fast.
+    pub dynamic_coefficient: f64,
+    /// Relative speed [m/s] over which the coefficient decays from static to dynamic.
+    pub slip_velocity: f64,
+    /// Width [-] of the exponential decay of friction as θp falls below θcp.
+    pub packing_width: f64,
+    /// Particle–wall friction coefficient μw [-] (static; decays like the internal one).
+    pub wall_coefficient: f64,
+    /// Janssen coefficient K [-]: the ratio of the stress pressing on a wall to the particle normal stress.
+    pub janssen_k: f64,
 }
 
 /// Parcel–wall interaction.

@@ -59,6 +59,7 @@ pub struct RawCase {
     pub fill: Vec<RawFill>,
     pub drag: Option<RawDrag>,
     pub stress: Option<RawStress>,
+    pub friction: Option<RawFriction>,
     pub walls: Option<RawWalls>,
     #[serde(default)]
     pub solid: Vec<RawShape>,
@@ -273,6 +274,17 @@ pub struct RawStress {
     pub beta: f64,
     pub theta_cp: f64,
     pub epsilon: f64,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawFriction {
+    pub static_coefficient: f64,
+    pub dynamic_coefficient: f64,
+    pub slip_velocity: Quantity,
+    pub packing_width: f64,
+    pub wall_coefficient: f64,
+    pub janssen_k: f64,
 }
 
 #[derive(Debug, Deserialize)]

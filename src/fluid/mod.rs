@@ -5,24 +5,31 @@
 //! Momentum of face `f` along axis `a` (per unit volume):
 //!
 //! ```text
-//! ρ (θf u − θf° u°)/Δt = −∂p/∂x_a − β (u − X̄) + Σ w np Vp ∂p/∂x_a|p /Ω + θf ρ g_a + C + V
+//! ρ (θf u − θf° u°)/Δt = −θf ∂p/∂x_a − β (u − X̄) + θf ρ g_a + C + V
 //! ```
 //!
-//! `β = Σ w np mp D'/Ω` and `β X̄ + Σ w np Vp ∇p|p/Ω` come from the parcels
-//! (`beta`, `src`), `D' = Dp/(1 + Δt Dp)` is the drag coefficient of the
-//! implicit parcel update E6, so that the momentum the fluid loses is exactly
-//! what the parcels gain. Convection `C` (first-order upwind, conservative)
-//! and viscosity `V` (conservative Laplacian, no-slip or free-slip at walls)
-//! are explicit, so the momentum operator is diagonal and the pressure
-//! correction `u = û − d ∇p'`, `d = 1/(ρθf/Δt + β)`, satisfies momentum
-//! exactly once continuity
+//! `β = Σ w np mp D'/Ω` and `β X̄` come from the parcels (`beta`, `src`),
+//! `D' = Dp/(1 + Δt Dp)` is the drag coefficient of the implicit parcel
+//! update E6, so that the drag momentum the fluid loses is exactly what the
+//! parcels gain. Each phase feels its own share of the pressure gradient:
+//! the fluid `θf ∇p` at its faces, each parcel `Vp ∇p` interpolated to it
+//! (the two-fluid form of E2–E3). The alternative of E2 as written — the
+//! full `∇p` on the fluid minus the parcels' pressure force deposited back —
+//! is the same for smooth fields, but trilinear interpolation followed by
+//! deposition filters out a face-to-face (checkerboard) pressure mode, which
+//! the fluid then feels fully while the parcels do not feel it at all: in a
+//! dense bed in a gas that mode grew without bound (a 1-D bed of sand in air
+//! blew up within 50 steps at Δt = 0.1 ms; it is at rest in this form).
 //!
-//! ```text
-//! Ω (θf − θf°)/Δt + Σ_faces A θf u = 0
-//! ```
-//!
-//! (whose `∂θf/∂t` comes from the parcels' motion) is solved for `p'` by
-//! Jacobi-preconditioned conjugate gradients.
+//! Convection `C` (first-order upwind, conservative) and viscosity `V`
+//! (conservative Laplacian, no-slip or free-slip at walls) are explicit, so
+//! the momentum operator is diagonal. Continuity is that of the mixture
+//! volume flux, `∇·((θf + C) u + S) = 0`, with the solids' face flux written
+//! as `C u + S` in terms of the new fluid velocity (the implicit parcel update
+//! is linear in it); the correction `u = û − d (θf + C) ∇p'`,
+//! `d = 1/(ρθf/Δt + β)`, includes the parcels' reaction to the new pressure,
+//! and the pressure operator their own response to it (`solids_mobility`).
+//! It is solved for `p'` by Jacobi-preconditioned conjugate gradients.
 
 pub mod linalg;
 
@@ -78,7 +85,7 @@ pub struct Fluid {
     pub theta_ff_old: [Vec<f64>; 3],
     /// Implicit drag coefficient per face [kg/(m³ s)], set by the parcels.
     pub beta: [Vec<f64>; 3],
-    /// Explicit parcel source per face [N/m³], set by the parcels.
+    /// Explicit parcel source β X̄ per face [N/m³], set by the parcels.
     pub src: [Vec<f64>; 3],
     /// The solids volume flux through each face at the end of the step,
     /// written as `solids_coef · u_f + solids_flux` in terms of the new fluid
@@ -538,7 +545,7 @@ impl Fluid {
                         + e
                         + th * rho * gravity[a]
                         + this.src[a][f]
-                        - this.grad_p[a][f];
+                        - th * this.grad_p[a][f];
                     let diag = rho * th / dt + this.beta[a][f];
                     *uh = rhs / diag;
                     *dd = 1.0 / diag;

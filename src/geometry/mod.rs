@@ -255,6 +255,43 @@ impl Geometry {
         best
     }
 
+    /// Per cell: the area of wall inside the cell per unit of its open
+    /// volume [1/m] (0 in cells without wall, and in closed cells). The wall
+    /// area is estimated by the divergence theorem as the length of the sum
+    /// of the cell's open face-area vectors (the wall closes the open part of
+    /// the cell, so its area vector balances theirs; exact for a plane
+    /// wall). Domain faces that parcels bounce off count as closed faces;
+    /// periodic and outlet faces as open ones. Used by the wall friction.
+    pub fn wall_area_density(&self, grid: &Grid) -> Vec<f64> {
+        let vol = grid.cell_volume();
+        (0..grid.ncells())
+            .map(|c| {
+                let open = self.cell_open[c];
+                if open <= 0.0 {
+                    return 0.0;
+                }
+                let ijk = grid.cell_ijk(c);
+                let mut s2 = 0.0;
+                for a in 0..3 {
+                    let area = vol / grid.h[a];
+                    let face_open = |side: usize| {
+                        let mut f = ijk;
+                        f[a] += side;
+                        let at_end = if side == 0 { f[a] == 0 } else { f[a] == grid.n[a] };
+                        if at_end && !self.periodic[a] && self.parcel_wall[a][side] {
+                            0.0
+                        } else {
+                            self.face_open[a][grid.face(a, f[0], f[1], f[2])]
+                        }
+                    };
+                    let net = (face_open(1) - face_open(0)) * area;
+                    s2 += net * net;
+                }
+                s2.sqrt() / (open * vol)
+            })
+            .collect()
+    }
+
     /// Is `x` in the open part of the domain (inside the box, outside every solid)?
     pub fn is_open(&self, x: Vec3) -> bool {
         (0..3).all(|a| x[a] >= self.lo[a] && x[a] <= self.hi[a]) && self.solid_distance(x) > 0.0

@@ -1,4 +1,5 @@
 //! Closures: pure functions of local state, one file each.
 
 pub mod drag;
+pub mod friction;
 pub mod harris_crighton;

@@ -16,7 +16,7 @@ pub mod packing;
 use crate::fluid::{sync_periodic_faces, Fluid, FluidError};
 use crate::geometry::{Geometry, WallOutcome};
 use crate::grid::Grid;
-use crate::models::{drag, harris_crighton};
+use crate::models::{drag, friction, harris_crighton};
 use crate::particles::mapping::{Deposit, FaceValidity, Lattice, Mapper};
 use crate::particles::Parcels;
 use crate::scene::{Boundary, Scene, Vec3};
@@ -141,6 +141,16 @@ pub struct Simulation {
     /// Per-parcel implicit drag coefficient D' [1/s] and non-drag acceleration [m/s²] of this step.
     dprime: Vec<f64>,
     accel: Vec<Vec3>,
+    /// Per-parcel factor 1/S of the friction's return map (empty without
+    /// friction, where it is 1): the parcel's own velocity responds to the
+    /// fluid velocity and to ∇p with Δt D'/S and Δt/(ρp S) (see `parcel_forces`).
+    fric_scale: Vec<f64>,
+    /// Per-parcel trial end-of-step velocity without stress and friction, and
+    /// its face means (see `parcel_trial`); empty without a stress.
+    trial: Vec<Vec3>,
+    trial_vel: [Vec<f64>; 3],
+    /// Wall area per open volume of each cell [1/m] (empty without friction).
+    wall_density: Vec<f64>,
     exited: Vec<bool>,
     old_pos: Vec<Vec3>,
     cell_dep: Deposit,
@@ -212,6 +222,18 @@ impl Simulation {
             drag_diameter: vec![0.0; nsp],
             dprime: Vec::new(),
             accel: Vec::new(),
+            fric_scale: Vec::new(),
+            trial: Vec::new(),
+            trial_vel: if scene.stress.is_some() {
+                faces(0.0)
+            } else {
+                [Vec::new(), Vec::new(), Vec::new()]
+            },
+            wall_density: if scene.friction.is_some() {
+                geo.wall_area_density(&grid)
+            } else {
+                Vec::new()
+            },
             exited: Vec::new(),
             old_pos: Vec::new(),
             cell_dep: Deposit::new(nc, 1 + nsp),
@@ -435,7 +457,7 @@ impl Simulation {
             &geo.face_open,
             &self.theta_p,
             &self.theta_pf,
-            &self.solids_vel,
+            &self.trial_vel,
             dt,
         );
         pk.solve(
@@ -537,73 +559,201 @@ impl Simulation {
         self.dt_limit = lim;
     }
 
-    /// Stage 3: per-parcel D' and acceleration, and the fluid's implicit-drag sums.
-    fn parcel_forces(&mut self) {
+    /// Stage 3a: per parcel, the drag coefficient D (kept in `dprime` until
+    /// [`Simulation::parcel_forces`]), the acceleration by gravity and ∇p^n
+    /// (in `accel`), and — when the scene has a particle stress — the trial
+    /// end-of-step velocity without the stress, `(v + Δt a + Δt D uf)/(1 + Δt D)`,
+    /// whose face means (`trial_vel`) the stress solve predicts θ* from: the
+    /// stress then answers the compaction this step's gravity, pressure and
+    /// drag would cause, not last step's.
+    fn parcel_trial(&mut self) {
         let t0 = Instant::now();
         let n = self.parcels.len();
         self.dprime.resize(n, 0.0);
         self.accel.resize(n, [0.0; 3]);
+        let stress = self.scene.stress.is_some();
+        if stress {
+            self.trial.resize(n, [0.0; 3]);
+        }
         let dt = self.dt;
         let g = self.scene.gravity;
         let hind = self.scene.drag.hindrance;
-        let stress = self.scene.stress;
         {
             let m = mapper(&self.grid, &self.geo, self.valid);
             let p = &self.parcels;
             let fl = self.fluid.as_ref();
             let rho_sp = &self.rho_species;
+            // The parcel's (D, a, trial velocity).
+            let kernel = |i: usize| -> (f64, Vec3, Vec3) {
+                let x = p.pos[i];
+                let rho_p = rho_sp[p.species[i] as usize];
+                let mut uf = [0.0; 3];
+                let mut gp = [0.0; 3];
+                let mut dp = 0.0;
+                if let Some(f) = fl {
+                    // One stencil per axis for the fluid velocity and the pressure gradient.
+                    let mut slip2 = 0.0;
+                    for a in 0..3 {
+                        let st = m.stencil(Lattice::Face(a), x);
+                        let (mut u, mut gpa) = (0.0, 0.0);
+                        for q in 0..8 {
+                            u += st.w[q] * f.u[a][st.idx[q]];
+                            gpa += st.w[q] * f.grad_p[a][st.idx[q]];
+                        }
+                        uf[a] = u;
+                        gp[a] = gpa;
+                        slip2 += (u - p.vel[i][a]).powi(2);
+                    }
+                    let tf = m.interpolate(Lattice::Cell, &f.theta_f, x);
+                    let r = 0.5 * p.diameter[i];
+                    dp = drag::drag_per_mass(hind, f.rho, f.mu, rho_p, r, slip2.sqrt(), tf);
+                }
+                let ac = [0, 1, 2].map(|a| g[a] - gp[a] / rho_p);
+                let v = p.vel[i];
+                let tr = [0, 1, 2].map(|a| (v[a] + dt * ac[a] + dt * dp * uf[a]) / (1.0 + dt * dp));
+                (dp, ac, tr)
+            };
+            if stress {
+                self.dprime
+                    .par_iter_mut()
+                    .zip(self.accel.par_iter_mut())
+                    .zip(self.trial.par_iter_mut())
+                    .enumerate()
+                    .for_each(|(i, ((d, acc), tr))| (*d, *acc, *tr) = kernel(i));
+            } else {
+                self.dprime
+                    .par_iter_mut()
+                    .zip(self.accel.par_iter_mut())
+                    .enumerate()
+                    .for_each(|(i, (d, acc))| (*d, *acc, _) = kernel(i));
+            }
+        }
+        if stress {
+            // Face means of the trial velocity, with the weights of θpf.
+            let vol = self.grid.cell_volume();
+            for a in 0..3 {
+                let mut dep = std::mem::take(&mut self.face_dep[a]);
+                let m = mapper(&self.grid, &self.geo, self.valid);
+                let p = &self.parcels;
+                let tr = &self.trial;
+                let tv = &mut self.trial_vel[a];
+                dep.run(
+                    p.len(),
+                    |i| m.stencil(Lattice::Face(a), p.pos[i]),
+                    |i, v| {
+                        v[0] = p.solids_volume(i) * tr[i][a];
+                        true
+                    },
+                    &mut [tv.as_mut_slice()],
+                );
+                self.face_dep[a] = dep;
+                let (tpf, fo) = (&self.theta_pf[a], &self.geo.face_open[a]);
+                self.trial_vel[a]
+                    .par_iter_mut()
+                    .zip(tpf.par_iter())
+                    .zip(fo.par_iter())
+                    .for_each(|((u, t), o)| {
+                        let w = t * vol * o;
+                        *u = if w > 0.0 { *u / w } else { 0.0 };
+                    });
+                if self.grid.periodic[a] {
+                    sync_periodic_faces(&self.grid, a, &mut self.trial_vel[a]);
+                }
+            }
+        }
+        self.timers.forces += t0.elapsed().as_secs_f64();
+    }
+
+    /// Stage 3c: per-parcel D' and acceleration, and the fluid's implicit-drag sums.
+    ///
+    /// The implicit update E6 of a parcel is `v' = (xa + Δt D uf)/(1 + Δt D)`
+    /// with `xa = v + Δt a` (a: every force but drag; the stress gradient is
+    /// the end-of-step one from the implicit solve). Friction (E13, see
+    /// [`friction`]) adds an implicit pull `D_f` toward the velocity `u_r` of
+    /// the supporting material: `v' = (xa + Δt D_f u_r + Δt D uf)/(1 + Δt D + Δt D_f)`,
+    /// with `D_f` set by the Coulomb return map on the trial velocity. With
+    /// `S = 1 + Δt D_f` this is the frictionless form with `xa' = (xa + (S − 1) u_r)/S`
+    /// in place of `xa`: the drag on the fluid is `m D'(uf − xa')` with
+    /// `D' = D/(1 + Δt D/S)`, and the parcel's own velocity is
+    /// `xa' + (Δt D'/S)(uf − xa')`. `accel` stores `(xa' − v)/Δt`, `dprime` D',
+    /// `fric_scale` 1/S.
+    fn parcel_forces(&mut self) {
+        let t0 = Instant::now();
+        let n = self.parcels.len();
+        let fric = self.scene.friction.filter(|_| self.scene.stress.is_some());
+        if fric.is_some() {
+            self.fric_scale.resize(n, 1.0);
+        } else {
+            self.fric_scale.clear();
+        }
+        let dt = self.dt;
+        if let Some(stress) = self.scene.stress {
+            let m = mapper(&self.grid, &self.geo, self.valid);
+            let grid = &self.grid;
+            let hmin = grid.min_spacing();
+            let p = &self.parcels;
+            let rho_sp = &self.rho_species;
             let sg = &self.stress_grad;
+            let (theta_p, tau, usol) = (&self.theta_p, &self.tau, &self.solids_vel);
+            let (wall_density, cell_open) = (&self.wall_density, &self.geo.cell_open);
+            let trial = &self.trial;
+            // The parcel's (D', (xa' − v)/Δt, 1/S) from its D and non-stress acceleration.
+            let kernel = |i: usize, dp: f64, ac: Vec3| -> (f64, Vec3, f64) {
+                let x = p.pos[i];
+                let rho_p = rho_sp[p.species[i] as usize];
+                let mut s = [0.0; 3];
+                for a in 0..3 {
+                    let st = m.stencil(Lattice::Face(a), x);
+                    let mut v = 0.0;
+                    for q in 0..8 {
+                        v += st.w[q] * sg[a][st.idx[q]];
+                    }
+                    s[a] = -v / rho_p;
+                }
+                let mut acc = [0.0; 3];
+                for a in 0..3 {
+                    acc[a] = ac[a] + s[a];
+                }
+                match fric.as_ref() {
+                    Some(fr) => {
+                        let fi = FrictionInput {
+                            fr,
+                            theta_cp: stress.theta_cp,
+                            m: &m,
+                            grid,
+                            hmin,
+                            theta_p,
+                            tau,
+                            usol,
+                            wall_density,
+                            cell_open,
+                        };
+                        let tr = [0, 1, 2].map(|a| trial[i][a] + dt * s[a] / (1.0 + dt * dp));
+                        let (d, inv_s) =
+                            friction_update(&fi, x, p.vel[i], rho_p, dp, tr, s, dt, &mut acc);
+                        (d, acc, inv_s)
+                    }
+                    None => (dp / (1.0 + dt * dp), acc, 1.0),
+                }
+            };
+            if fric.is_some() {
+                self.dprime
+                    .par_iter_mut()
+                    .zip(self.accel.par_iter_mut())
+                    .zip(self.fric_scale.par_iter_mut())
+                    .enumerate()
+                    .for_each(|(i, ((dpr, acc), fsc))| (*dpr, *acc, *fsc) = kernel(i, *dpr, *acc));
+            } else {
+                self.dprime
+                    .par_iter_mut()
+                    .zip(self.accel.par_iter_mut())
+                    .enumerate()
+                    .for_each(|(i, (dpr, acc))| (*dpr, *acc, _) = kernel(i, *dpr, *acc));
+            }
+        } else {
             self.dprime
                 .par_iter_mut()
-                .zip(self.accel.par_iter_mut())
-                .enumerate()
-                .for_each(|(i, (dpr, acc))| {
-                    let x = p.pos[i];
-                    let rho_p = rho_sp[p.species[i] as usize];
-                    let r = 0.5 * p.diameter[i];
-                    let mut uf = [0.0; 3];
-                    let mut gp = [0.0; 3];
-                    let mut sga = [0.0; 3];
-                    let mut dp = 0.0;
-                    // One stencil per axis for the fluid velocity, the pressure
-                    // gradient and the stress gradient.
-                    if fl.is_some() || stress.is_some() {
-                        let mut slip2 = 0.0;
-                        for a in 0..3 {
-                            let st = m.stencil(Lattice::Face(a), x);
-                            if let Some(f) = fl {
-                                let (mut u, mut gpa) = (0.0, 0.0);
-                                for q in 0..8 {
-                                    u += st.w[q] * f.u[a][st.idx[q]];
-                                    gpa += st.w[q] * f.grad_p[a][st.idx[q]];
-                                }
-                                uf[a] = u;
-                                gp[a] = gpa;
-                                slip2 += (u - p.vel[i][a]).powi(2);
-                            }
-                            if stress.is_some() {
-                                let mut v = 0.0;
-                                for q in 0..8 {
-                                    v += st.w[q] * sg[a][st.idx[q]];
-                                }
-                                sga[a] = v;
-                            }
-                        }
-                        if let Some(f) = fl {
-                            let tf = m.interpolate(Lattice::Cell, &f.theta_f, x);
-                            dp = drag::drag_per_mass(hind, f.rho, f.mu, rho_p, r, slip2.sqrt(), tf);
-                        }
-                    }
-                    let dpr_v = dp / (1.0 + dt * dp);
-                    let mut a_ns = [0.0; 3];
-                    for a in 0..3 {
-                        a_ns[a] = g[a] - gp[a] / rho_p;
-                    }
-                    // Stress gradient at the end of the step (implicit, no limiter).
-                    let s = [0, 1, 2].map(|a| -sga[a] / rho_p);
-                    *dpr = dpr_v;
-                    *acc = [a_ns[0] + s[0], a_ns[1] + s[1], a_ns[2] + s[2]];
-                });
+                .for_each(|d| *d /= 1.0 + dt * *d);
         }
         if self.fluid.is_some() {
             let vol = self.grid.cell_volume();
@@ -611,10 +761,9 @@ impl Simulation {
                 let mut dep = std::mem::take(&mut self.face_dep[a]);
                 let m = mapper(&self.grid, &self.geo, self.valid);
                 let p = &self.parcels;
-                let (dpr, acc) = (&self.dprime, &self.accel);
+                let (dpr, acc, fsc) = (&self.dprime, &self.accel, &self.fric_scale);
                 let rho_sp = &self.rho_species;
                 let fl = self.fluid.as_mut().unwrap();
-                let gpf = &fl.grad_p[a];
                 let (beta, src) = (&mut fl.beta[a], &mut fl.src[a]);
                 let (coef, sflux) = (&mut fl.solids_coef[a], &mut fl.solids_flux[a]);
                 let smob = &mut fl.solids_mobility[a];
@@ -624,18 +773,16 @@ impl Simulation {
                     |i, v| {
                         let sv = p.solids_volume(i);
                         let mass = sv * rho_sp[p.species[i] as usize];
-                        let st = m.stencil(Lattice::Face(a), p.pos[i]);
-                        let mut gp = 0.0;
-                        for q in 0..8 {
-                            gp += st.w[q] * gpf[st.idx[q]];
-                        }
                         let x = p.vel[i][a] + dt * acc[i][a];
+                        // 1/S of the friction (1 without): the parcel's own response.
+                        let is = if fsc.is_empty() { 1.0 } else { fsc[i] };
+                        let dps = dpr[i] * is;
                         v[0] = mass * dpr[i] / vol;
-                        v[1] = (mass * dpr[i] * x + sv * gp) / vol;
-                        v[2] = sv * dt * dpr[i] / vol;
-                        v[3] = sv * (1.0 - dt * dpr[i]) * x / vol;
-                        v[4] =
-                            sv * (1.0 - dt * dpr[i]) * dt / (rho_sp[p.species[i] as usize] * vol);
+                        v[1] = mass * dpr[i] * x / vol;
+                        v[2] = sv * dt * dps / vol;
+                        v[3] = sv * (1.0 - dt * dps) * x / vol;
+                        v[4] = sv * (1.0 - dt * dps) * dt * is
+                            / (rho_sp[p.species[i] as usize] * vol);
                         true
                     },
                     &mut [
@@ -671,7 +818,7 @@ impl Simulation {
             let m = mapper(&self.grid, &self.geo, self.valid);
             let fl = self.fluid.as_ref();
             let geo = &self.geo;
-            let (dpr, acc) = (&self.dprime, &self.accel);
+            let (dpr, acc, fsc) = (&self.dprime, &self.accel, &self.fric_scale);
             let rho_sp = &self.rho_species;
             let p = &mut self.parcels;
             let species = &p.species;
@@ -687,6 +834,8 @@ impl Simulation {
                     // The new pressure gradient (E6): what the forces stage gave
                     // with ∇p^n, corrected by −(∇p^{n+1} − ∇p^n)/ρp.
                     let mut ac = acc[i];
+                    // 1/S of the friction (1 without): see `parcel_forces`.
+                    let is = if fsc.is_empty() { 1.0 } else { fsc[i] };
                     if let Some(f) = fl {
                         let rho_p = rho_sp[species[i] as usize];
                         for a in 0..3 {
@@ -698,12 +847,13 @@ impl Simulation {
                                 u += st.w[q] * f.u[a][k];
                             }
                             uf[a] = u;
-                            ac[a] -= dg / rho_p;
+                            ac[a] -= dg * is / rho_p;
                         }
                     }
+                    let dps = dpr[i] * is;
                     for a in 0..3 {
                         let xa = v[a] + dt * ac[a];
-                        v[a] += dt * (dpr[i] * (uf[a] - xa) + ac[a]);
+                        v[a] += dt * (dps * (uf[a] - xa) + ac[a]);
                     }
                     *ex = geo.move_parcel(
                         x,
@@ -750,6 +900,7 @@ impl Simulation {
         }
         self.open_gates();
         let dt = self.dt;
+        self.parcel_trial();
         self.implicit_stress();
         self.parcel_forces();
         if self.fluid.is_some() {
@@ -817,6 +968,9 @@ impl Simulation {
             [0, 1, 2].map(|a| self.geo.face_open[a].iter().map(|o| *o <= 0.0).collect());
         if !self.geo.update(&self.grid, self.time) {
             return;
+        }
+        if self.scene.friction.is_some() {
+            self.wall_density = self.geo.wall_area_density(&self.grid);
         }
         // Newly opened faces start with the fluid at rest.
         if let Some(f) = self.fluid.as_mut() {
@@ -888,10 +1042,14 @@ impl Simulation {
                 24
             } else {
                 0
-            };
+            }
+            + if self.scene.friction.is_some() { 8 } else { 0 };
         let nsp = self.rho_species.len();
         // Cell arrays: θp, τ, mobility, per species θp; three face arrays per axis (θp, ū_s, ∇τ).
         let mut per_cell = 8 * (3 + nsp) + 3 * 3 * 8;
+        if self.scene.friction.is_some() {
+            per_cell += 8; // wall area density
+        }
         // Deposition buffers: (1 + nsp) cell quantities and 4 per face axis, CHUNKS copies.
         per_cell += crate::particles::mapping::CHUNKS * 8 * ((1 + nsp) + 3 * 4);
         if self.packing.is_some() {
@@ -911,4 +1069,102 @@ impl Simulation {
             per_cell,
         }
     }
+}
+
+/// What the friction of one parcel reads from the grid.
+struct FrictionInput<'a> {
+    fr: &'a crate::scene::FrictionSpec,
+    theta_cp: f64,
+    m: &'a Mapper<'a>,
+    grid: &'a Grid,
+    hmin: f64,
+    theta_p: &'a [f64],
+    tau: &'a [f64],
+    usol: &'a [Vec<f64>; 3],
+    wall_density: &'a [f64],
+    cell_open: &'a [f64],
+}
+
+/// Friction (method.md E13, [`friction`]) of the parcel at `x` with velocity
+/// `v`, density `rho_p`, drag coefficient `dp` [1/s], trial end-of-step
+/// velocity without friction `trial`, stress force per mass `s`: the Coulomb
+/// return map on the trial velocity.
+/// Rewrites `acc` (all non-drag forces on entry) to `(xa' − v)/Δt` and
+/// returns (D', 1/S); see [`Simulation::parcel_forces`].
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn friction_update(
+    fi: &FrictionInput,
+    x: Vec3,
+    v: Vec3,
+    rho_p: f64,
+    dp: f64,
+    trial: Vec3,
+    s: Vec3,
+    dt: f64,
+    acc: &mut Vec3,
+) -> (f64, f64) {
+    let no_friction = (dp / (1.0 + dt * dp), 1.0);
+    let fr = fi.fr;
+    let tp = fi.m.interpolate(Lattice::Cell, fi.theta_p, x);
+    let phi = friction::packing_factor(fr, tp, fi.theta_cp);
+    if phi < 1e-12 || dt <= 0.0 {
+        return no_friction;
+    }
+    // Normal force per mass, and the supporting material one cell along −ŝ.
+    let fnorm = (s[0] * s[0] + s[1] * s[1] + s[2] * s[2]).sqrt();
+    let mut u_ref = [0.0; 3];
+    if fnorm > 0.0 {
+        let xr = [0, 1, 2].map(|a| x[a] - fi.hmin * s[a] / fnorm);
+        let inside = (0..3).all(|a| {
+            xr[a] >= fi.grid.origin[a] && xr[a] <= fi.grid.origin[a] + fi.grid.n[a] as f64 * fi.grid.h[a]
+        });
+        if inside && fi.cell_open[cell_of(fi.grid, xr)] > 0.0 {
+            for a in 0..3 {
+                u_ref[a] = fi.m.interpolate(Lattice::Face(a), &fi.usol[a], xr);
+            }
+        }
+    }
+    // Wall friction in the parcel's cell: μw K τ × wall area per open volume, per solids mass.
+    let c = cell_of(fi.grid, x);
+    let wall = if fi.wall_density.is_empty() {
+        0.0
+    } else {
+        fi.wall_density[c] * fr.janssen_k * fi.tau[c] / (rho_p * fi.theta_p[c].max(THETA_P_MIN))
+    };
+    // The trial end-of-step velocity without friction, relative to each reference.
+    let xa = [0, 1, 2].map(|a| v[a] + dt * acc[a]);
+    let w_int = norm([0, 1, 2].map(|a| trial[a] - u_ref[a]));
+    let w_wall = norm(trial);
+    let cap_int = friction::coefficient(fr, w_int) * fnorm * phi;
+    let cap_wall = friction::wall_coefficient(fr, w_wall) * wall * phi;
+    let cap = cap_int + cap_wall;
+    if cap <= 0.0 {
+        return no_friction;
+    }
+    // One reference: the capacities' weighted mean (the wall is at rest).
+    let wr = cap_int / cap;
+    let u_r = u_ref.map(|u| wr * u);
+    let w = norm([0, 1, 2].map(|a| trial[a] - u_r[a]));
+    let impulse = dt * cap / (1.0 + dt * dp);
+    let r = friction::return_ratio(w, impulse);
+    // S from r = (1 + Δt D)/(1 + Δt D + Δt D_f); 1/S = r / (1 + Δt D (1 − r)).
+    let inv_s = r / (1.0 + dt * dp * (1.0 - r));
+    for a in 0..3 {
+        let xa_s = inv_s * xa[a] + (1.0 - inv_s) * u_r[a];
+        acc[a] = (xa_s - v[a]) / dt;
+    }
+    (dp / (1.0 + dt * dp * inv_s), inv_s)
+}
+
+#[inline]
+fn norm(v: Vec3) -> f64 {
+    (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
+}
+
+/// Flat index of the cell containing `x` (clamped into the grid).
+#[inline]
+fn cell_of(grid: &Grid, x: Vec3) -> usize {
+    let ijk = grid.locate(x);
+    grid.cell(ijk[0], ijk[1], ijk[2])
 }

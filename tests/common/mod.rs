@@ -25,6 +25,7 @@ pub fn base_scene(size: Vec3, cells: [usize; 3], fluid: Option<FluidSpec>) -> Sc
             hindrance: Hindrance::GidaspowEttehadieh,
         },
         stress: None,
+        friction: None,
         walls: WallSpec {
             normal_restitution: 0.5,
             tangential_restitution: 1.0,
