@@ -264,6 +264,18 @@ fn check(case: PathBuf) -> ExitCode {
         ),
         None => println!("  particle stress: off"),
     }
+    match &scene.friction {
+        Some(f) => println!(
+            "  friction (E13): static {}, dynamic {} (slip velocity {} m/s), packing width {}, wall μw {}, Janssen K {}",
+            f.static_coefficient,
+            f.dynamic_coefficient,
+            f.slip_velocity,
+            f.packing_width,
+            f.wall_coefficient,
+            f.janssen_k
+        ),
+        None => println!("  friction: off"),
+    }
     println!(
         "  walls: normal restitution {}, tangential {}; {} internal solid(s)",
         scene.walls.normal_restitution,

@@ -538,6 +538,12 @@ impl Fluid {
                         *dd = 0.0;
                         return;
                     }
+                    // A face closed by a solid carries no fluid.
+                    if face_open[a][f] <= 0.0 {
+                        *uh = 0.0;
+                        *dd = 0.0;
+                        return;
+                    }
                     let th = this.theta_ff[a][f].max(THETA_F_FLOOR);
                     let th_old = this.theta_ff_old[a][f].max(THETA_F_FLOOR);
                     let e = this.explicit_terms(grid, a, ijk);
@@ -847,13 +853,16 @@ impl Fluid {
         result
     }
 
-    /// Largest |u_a| / h_a over all faces [1/s].
-    pub fn max_rate(&self, grid: &Grid) -> f64 {
+    /// Largest |u_a| o_a / h_a over all faces (o_a the open-area fraction) [1/s].
+    pub fn max_rate(&self, grid: &Grid, face_open: &[Vec<f64>; 3]) -> f64 {
         let mut m: f64 = 0.0;
         for a in 0..3 {
+            // The volume flux through the face over the cell volume: a sliver
+            // of a face open next to a wall may carry a fast jet of little volume.
             let ma = self.u[a]
                 .par_iter()
-                .map(|v| v.abs())
+                .zip(face_open[a].par_iter())
+                .map(|(v, o)| v.abs() * o)
                 .reduce(|| 0.0, f64::max);
             m = m.max(ma / grid.h[a]);
         }

@@ -2,6 +2,7 @@
 
 use crate::geometry::Geometry;
 use crate::grid::Grid;
+use crate::particles::mapping::{FaceValidity, Lattice, Mapper};
 use crate::particles::sampling::DiameterSampler;
 use crate::particles::Parcels;
 use crate::scene::{Basis, ParcelCount, Placement, Scene};
@@ -174,4 +175,86 @@ pub fn fill_parcels(
         });
     }
     reports
+}
+
+/// Sub-points per cell and axis of the quadrature in [`mapping_norms`].
+const NORM_POINTS: usize = 4;
+
+/// The mapping normalisers: for each cell node and each face node, the
+/// volume [m³] that a solids fraction of 1 filling all open space deposits
+/// there, `N = ∫_open w(x) dx` with the mapping's own weights `w`. θp at a
+/// node is then the deposited solids volume over `N`, so that a uniform fill
+/// maps to its own fraction next to walls too (with `N` = open volume, cut
+/// cells were over-filled: the hopper's cone cells came out at θp 0.85 from a
+/// 0.6 fill). Away from solids `N` is the open volume exactly (box domains:
+/// every node), so only nodes near a solid are integrated, by a regular
+/// `NORM_POINTS³` sub-lattice per cell that skips points inside a solid.
+pub fn mapping_norms(grid: &Grid, geo: &Geometry, valid: FaceValidity) -> (Vec<f64>, [Vec<f64>; 3]) {
+    let vol = grid.cell_volume();
+    let mut cell = geo.cell_open.iter().map(|o| o * vol).collect::<Vec<f64>>();
+    let mut face = [0, 1, 2].map(|a| geo.face_open[a].iter().map(|o| o * vol).collect::<Vec<f64>>());
+    if !geo.any_present() {
+        return (cell, face);
+    }
+    let hmax = grid.h[0].max(grid.h[1]).max(grid.h[2]);
+    let m = Mapper {
+        grid,
+        valid,
+        cell_open: &geo.cell_open,
+        face_open: [&geo.face_open[0], &geo.face_open[1], &geo.face_open[2]],
+    };
+    // Nodes within two cells of a solid are integrated; their sample points
+    // come from the cells within four.
+    let near = |c: usize, r: f64| geo.wall_clearance[c] < r * hmax;
+    let mut acc_cell = vec![0.0; grid.ncells()];
+    let mut acc_face = [0, 1, 2].map(|a| vec![0.0; grid.nfaces(a)]);
+    let q = NORM_POINTS;
+    let dv = vol / (q * q * q) as f64;
+    for c in 0..grid.ncells() {
+        if !near(c, 4.0) || geo.cell_open[c] <= 0.0 {
+            continue;
+        }
+        let ijk = grid.cell_ijk(c);
+        for s in 0..q * q * q {
+            let sub = [s % q, (s / q) % q, s / (q * q)];
+            let x = [0, 1, 2].map(|a| {
+                grid.origin[a] + (ijk[a] as f64 + (sub[a] as f64 + 0.5) / q as f64) * grid.h[a]
+            });
+            if !geo.is_open(x) {
+                continue;
+            }
+            let st = m.stencil(Lattice::Cell, x);
+            for k in 0..8 {
+                acc_cell[st.idx[k]] += st.w[k] * dv;
+            }
+            for (a, acc) in acc_face.iter_mut().enumerate() {
+                let st = m.stencil(Lattice::Face(a), x);
+                for k in 0..8 {
+                    acc[st.idx[k]] += st.w[k] * dv;
+                }
+            }
+        }
+    }
+    for c in 0..grid.ncells() {
+        if near(c, 2.0) {
+            cell[c] = cell[c].max(acc_cell[c]);
+        }
+    }
+    for a in 0..3 {
+        for f in 0..grid.nfaces(a) {
+            let ijk = grid.face_ijk(a, f);
+            let mut lo = ijk;
+            let sides = [
+                (ijk[a] > 0).then(|| {
+                    lo[a] -= 1;
+                    grid.cell(lo[0], lo[1], lo[2])
+                }),
+                (ijk[a] < grid.n[a]).then(|| grid.cell(ijk[0], ijk[1], ijk[2])),
+            ];
+            if sides.iter().flatten().any(|&c| near(c, 2.0)) {
+                face[a][f] = face[a][f].max(acc_face[a][f]);
+            }
+        }
+    }
+    (cell, face)
 }

@@ -149,6 +149,11 @@ pub struct Simulation {
     /// its face means (see `parcel_trial`); empty without a stress.
     trial: Vec<Vec3>,
     trial_vel: [Vec<f64>; 3],
+    /// The volume [m³] a uniform solids fraction of 1 maps to at each cell
+    /// and face node: the normaliser that turns deposited solids volume into
+    /// θp (see [`init::mapping_norms`]). The open volume away from walls.
+    cell_norm: Vec<f64>,
+    face_norm: [Vec<f64>; 3],
     /// Wall area per open volume of each cell [1/m] (empty without friction).
     wall_density: Vec<f64>,
     exited: Vec<bool>,
@@ -223,6 +228,8 @@ impl Simulation {
             dprime: Vec::new(),
             accel: Vec::new(),
             fric_scale: Vec::new(),
+            cell_norm: Vec::new(),
+            face_norm: [Vec::new(), Vec::new(), Vec::new()],
             trial: Vec::new(),
             trial_vel: if scene.stress.is_some() {
                 faces(0.0)
@@ -274,6 +281,7 @@ impl Simulation {
                 &sim.geo.face_open,
             ));
         }
+        (sim.cell_norm, sim.face_norm) = init::mapping_norms(&sim.grid, &sim.geo, sim.valid);
         sim.balance.parcels_injected = sim.parcels.len() as u64;
         sim.balance.mass_injected = sim.solids_mass();
         sim.map_to_grid();
@@ -324,7 +332,6 @@ impl Simulation {
     pub fn map_to_grid(&mut self) {
         let t0 = Instant::now();
         let nsp = self.rho_species.len();
-        let vol = self.grid.cell_volume();
         {
             let mut cell_dep = std::mem::take(&mut self.cell_dep);
             let m = mapper(&self.grid, &self.geo, self.valid);
@@ -350,11 +357,11 @@ impl Simulation {
             drop(outs);
             self.cell_dep = cell_dep;
         }
-        let open = &self.geo.cell_open;
+        let norm = &self.cell_norm;
         let scale = |v: &mut Vec<f64>| {
             v.par_iter_mut()
-                .zip(open.par_iter())
-                .for_each(|(x, o)| *x = if *o > 0.0 { *x / (vol * o) } else { 0.0 });
+                .zip(norm.par_iter())
+                .for_each(|(x, n)| *x = if *n > 0.0 { *x / n } else { 0.0 });
         };
         scale(&mut self.theta_p);
         for s in self.theta_p_species.iter_mut() {
@@ -377,14 +384,14 @@ impl Simulation {
                 &mut [tpf.as_mut_slice(), usv.as_mut_slice()],
             );
             self.face_dep[a] = dep;
-            let fo = &self.geo.face_open[a];
+            let fnorm = &self.face_norm[a];
             self.theta_pf[a]
                 .par_iter_mut()
                 .zip(self.solids_vel[a].par_iter_mut())
-                .zip(fo.par_iter())
-                .for_each(|((t, u), o)| {
+                .zip(fnorm.par_iter())
+                .for_each(|((t, u), n)| {
                     *u = if *t > 0.0 { *u / *t } else { 0.0 };
-                    *t = if *o > 0.0 { *t / (vol * o) } else { 0.0 };
+                    *t = if *n > 0.0 { *t / n } else { 0.0 };
                 });
             if self.grid.periodic[a] {
                 sync_periodic_faces(&self.grid, a, &mut self.theta_pf[a]);
@@ -518,7 +525,7 @@ impl Simulation {
         };
         let grid = &self.grid;
         if let Some(f) = &self.fluid {
-            let rate = f.max_rate(grid);
+            let rate = f.max_rate(grid, &self.geo.face_open);
             if rate > 0.0 {
                 take(t.cfl_fluid / rate, DtLimit::FluidCfl);
             }
@@ -630,7 +637,6 @@ impl Simulation {
         }
         if stress {
             // Face means of the trial velocity, with the weights of θpf.
-            let vol = self.grid.cell_volume();
             for a in 0..3 {
                 let mut dep = std::mem::take(&mut self.face_dep[a]);
                 let m = mapper(&self.grid, &self.geo, self.valid);
@@ -647,13 +653,13 @@ impl Simulation {
                     &mut [tv.as_mut_slice()],
                 );
                 self.face_dep[a] = dep;
-                let (tpf, fo) = (&self.theta_pf[a], &self.geo.face_open[a]);
+                let (tpf, fnorm) = (&self.theta_pf[a], &self.face_norm[a]);
                 self.trial_vel[a]
                     .par_iter_mut()
                     .zip(tpf.par_iter())
-                    .zip(fo.par_iter())
-                    .for_each(|((u, t), o)| {
-                        let w = t * vol * o;
+                    .zip(fnorm.par_iter())
+                    .for_each(|((u, t), n)| {
+                        let w = t * n;
                         *u = if w > 0.0 { *u / w } else { 0.0 };
                     });
                 if self.grid.periodic[a] {
@@ -756,7 +762,6 @@ impl Simulation {
                 .for_each(|d| *d /= 1.0 + dt * *d);
         }
         if self.fluid.is_some() {
-            let vol = self.grid.cell_volume();
             for a in 0..3 {
                 let mut dep = std::mem::take(&mut self.face_dep[a]);
                 let m = mapper(&self.grid, &self.geo, self.valid);
@@ -777,12 +782,12 @@ impl Simulation {
                         // 1/S of the friction (1 without): the parcel's own response.
                         let is = if fsc.is_empty() { 1.0 } else { fsc[i] };
                         let dps = dpr[i] * is;
-                        v[0] = mass * dpr[i] / vol;
-                        v[1] = mass * dpr[i] * x / vol;
-                        v[2] = sv * dt * dps / vol;
-                        v[3] = sv * (1.0 - dt * dps) * x / vol;
-                        v[4] = sv * (1.0 - dt * dps) * dt * is
-                            / (rho_sp[p.species[i] as usize] * vol);
+                        // Per unit volume of the face node: scaled by 1/N below.
+                        v[0] = mass * dpr[i];
+                        v[1] = mass * dpr[i] * x;
+                        v[2] = sv * dt * dps;
+                        v[3] = sv * (1.0 - dt * dps) * x;
+                        v[4] = sv * (1.0 - dt * dps) * dt * is / rho_sp[p.species[i] as usize];
                         true
                     },
                     &mut [
@@ -794,6 +799,24 @@ impl Simulation {
                     ],
                 );
                 self.face_dep[a] = dep;
+                {
+                    // Per unit open volume of each face node (its mapping normaliser), so
+                    // that a face cut by a wall sees the drag of the parcels next to it
+                    // at full strength.
+                    let fl = self.fluid.as_mut().unwrap();
+                    let nf = &self.face_norm[a];
+                    for arr in [
+                        &mut fl.beta[a],
+                        &mut fl.src[a],
+                        &mut fl.solids_coef[a],
+                        &mut fl.solids_flux[a],
+                        &mut fl.solids_mobility[a],
+                    ] {
+                        arr.par_iter_mut()
+                            .zip(nf.par_iter())
+                            .for_each(|(v, n)| *v = if *n > 0.0 { *v / n } else { 0.0 });
+                    }
+                }
                 if self.grid.periodic[a] {
                     let fl = self.fluid.as_mut().unwrap();
                     sync_periodic_faces(&self.grid, a, &mut fl.beta[a]);
@@ -969,6 +992,7 @@ impl Simulation {
         if !self.geo.update(&self.grid, self.time) {
             return;
         }
+        (self.cell_norm, self.face_norm) = init::mapping_norms(&self.grid, &self.geo, self.valid);
         if self.scene.friction.is_some() {
             self.wall_density = self.geo.wall_area_density(&self.grid);
         }

@@ -1,0 +1,138 @@
+//! The CI-sized hopper (cases/ci_hopper_sand.toml): sand in air settles
+//! behind a gate, then discharges through a 1 cm orifice. Checked against
+//! the references of ../shared/reference/targets.md ("Hopper discharge"):
+//!
+//! * before the gate opens, the gas pressure along the axis is the
+//!   hydrostatic pressure of *air*, `ρf g (H − z)` above the top's 0 Pa, within 1 %;
+//! * the discharge rate is constant while the fill is above one silo
+//!   diameter: rates fitted over successive windows differ by less than 5 %;
+//! * the rate is within ±20 % of Beverloo with the conical-hopper correction
+//!   (Rose & Tanaka): `W = C ρb √g (D0 − k d)^2.5 (tan θ tan φd)^−0.35`,
+//!   C 0.58, k 1.5, ρb = 0.64 × 2760 kg/m³, d the case's volume-mean
+//!   diameter (364.9 µm, from its sieve curve), θ 30°, φd 45°;
+//! * no parcel is ever inside a wall or lost, checked after every step, and
+//!   the solids mass balances to round-off.
+//!
+//! Runs in release mode in CI (about a minute of wall time on 2 cores).
+
+use std::path::Path;
+
+const G: f64 = 9.81;
+
+fn beverloo_cone(d0: f64, d: f64) -> f64 {
+    let rho_b = 0.64 * 2760.0;
+    let w = 0.58 * rho_b * G.sqrt() * (d0 - 1.5 * d).powf(2.5);
+    let (theta, phi_d) = (30f64.to_radians(), 45f64.to_radians());
+    w * (theta.tan() * phi_d.tan()).powf(-0.35)
+}
+
+/// Least-squares slope of `y(t)` [per s].
+fn slope(t: &[f64], y: &[f64]) -> f64 {
+    let n = t.len() as f64;
+    let (mt, my) = (t.iter().sum::<f64>() / n, y.iter().sum::<f64>() / n);
+    let num: f64 = t.iter().zip(y).map(|(a, b)| (a - mt) * (b - my)).sum();
+    let den: f64 = t.iter().map(|a| (a - mt) * (a - mt)).sum();
+    num / den
+}
+
+#[test]
+fn hopper_discharges_at_a_constant_beverloo_rate_with_hydrostatic_air_before() {
+    std::env::set_var("HDF5_USE_FILE_LOCKING", "FALSE");
+    let case = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/ci_hopper_sand.toml");
+    let (scene, text) = cpfd::case::load_case(&case).unwrap_or_else(|e| panic!("{e}"));
+    let out = std::env::temp_dir().join(format!("cpfd_verify_hopper_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let mut bad: Vec<String> = Vec::new();
+    let mut steps = 0u64;
+    let mut check = |sim: &cpfd::solver::Simulation| {
+        steps += 1;
+        if bad.len() < 5 {
+            for (i, x) in sim.parcels.pos.iter().enumerate() {
+                if !sim.geo.is_open(*x) {
+                    bad.push(format!("parcel {i} inside a wall at t = {}: {x:?}", sim.time));
+                    break;
+                }
+            }
+        }
+    };
+    let summary = cpfd::driver::run(&scene, &text, &out, &mut check).unwrap_or_else(|e| panic!("{e}"));
+    assert!(bad.is_empty(), "{bad:?}");
+    assert!(steps > 100, "{steps}");
+    let b = summary.balance;
+    assert_eq!(b.parcels_lost, 0, "parcels lost");
+    assert!(
+        summary.solids_mass_balance_error.abs() < 1e-12 * b.mass_injected,
+        "mass balance error {:e} kg",
+        summary.solids_mass_balance_error
+    );
+
+    // Monitors.
+    let csv = std::fs::read_to_string(out.join("monitors.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| {
+        header
+            .iter()
+            .position(|h| h.starts_with(&format!("{name} ")))
+            .unwrap_or_else(|| panic!("no column {name}"))
+    };
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    let (it, ih, iflux) = (col("time"), col("in_hopper"), col("orifice_flux"));
+
+    // 1. Hydrostatic air before the gate opens (the mean over its last 20 ms).
+    let t_open = 0.3;
+    let h_top = scene.grid.origin[2] + scene.grid.size[2];
+    let rho_f = scene.fluid.unwrap().density;
+    for (name, z) in [("p_z1cm", 0.0125), ("p_z4cm", 0.04), ("p_z7cm", 0.07), ("p_z10cm", 0.10)] {
+        let ip = col(name);
+        let before: Vec<f64> = rows
+            .iter()
+            .filter(|r| r[it] > t_open - 0.02 && r[it] < t_open - 1e-9)
+            .map(|r| r[ip])
+            .collect();
+        assert!(!before.is_empty());
+        let p = before.iter().sum::<f64>() / before.len() as f64;
+        let hydro = rho_f * G * (h_top - z);
+        let err = (p - hydro) / hydro;
+        eprintln!("pressure at z = {z} m before opening: {p:.5} Pa, air column {hydro:.5} Pa ({:+.2} %)", 100.0 * err);
+        assert!(err.abs() < 0.01, "{name}: {p} Pa vs {hydro} Pa ({:+.2} %)", 100.0 * err);
+    }
+
+    // 2.–3. Discharged mass (downward crossings of the plane in the tube)
+    // while the fill is above one silo diameter (3 cm above the cone top,
+    // z = 2.732 cm: the bin holds more than the cone plus π R² D ρ).
+    let r_bin = 0.015;
+    let rho_bulk = 0.64 * 2760.0;
+    let cone = std::f64::consts::PI * 0.01732 / 3.0 * (0.005f64.powi(2) + 0.005 * r_bin + r_bin * r_bin);
+    let m_one_d = rho_bulk * (cone + std::f64::consts::PI * r_bin * r_bin * 2.0 * r_bin);
+    let t0 = t_open + 0.1; // after the start-up transient
+    let flowing: Vec<(f64, f64)> = rows
+        .iter()
+        .filter(|r| r[it] >= t0 && r[ih] > m_one_d)
+        .map(|r| (r[it], -r[iflux]))
+        .collect();
+    assert!(flowing.len() > 20, "only {} samples with the fill above one diameter", flowing.len());
+    let (t_end, _) = *flowing.last().unwrap();
+    let windows = 3;
+    let span = (t_end - t0) / windows as f64;
+    let mut rates = Vec::new();
+    for w in 0..windows {
+        let (a, bnd) = (t0 + w as f64 * span, t0 + (w + 1) as f64 * span);
+        let (t, m): (Vec<f64>, Vec<f64>) = flowing.iter().filter(|(t, _)| *t >= a && *t <= bnd).copied().unzip();
+        rates.push(slope(&t, &m));
+    }
+    let all: (Vec<f64>, Vec<f64>) = flowing.iter().copied().unzip();
+    let rate = slope(&all.0, &all.1);
+    let spread = rates.iter().fold(0.0f64, |m, r| m.max((r - rate).abs())) / rate;
+    let w_bev = beverloo_cone(0.01, 364.9e-6);
+    eprintln!(
+        "discharge {t0:.2}–{t_end:.2} s: rate {rate:.5} kg/s, windows {rates:?}, spread {:.2} %, Beverloo (cone) {w_bev:.5} kg/s ({:+.1} %)",
+        100.0 * spread,
+        100.0 * (rate / w_bev - 1.0)
+    );
+    assert!(spread < 0.05, "window rates {rates:?} differ from the mean {rate} by {:.1} %", 100.0 * spread);
+    assert!((rate / w_bev - 1.0).abs() < 0.2, "rate {rate} kg/s vs Beverloo {w_bev} kg/s");
+    let _ = std::fs::remove_dir_all(&out);
+}
