@@ -14,4 +14,5 @@ pub mod models;
 pub mod particles;
 pub mod scene;
 pub mod solver;
+pub mod state;
 pub mod theory;

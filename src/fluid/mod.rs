@@ -25,6 +25,7 @@
 //! Jacobi-preconditioned conjugate gradients.
 
 pub mod linalg;
+mod state;
 
 use crate::grid::Grid;
 use crate::scene::{Boundary, FluidSpec, Vec3, WallSlip};

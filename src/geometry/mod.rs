@@ -34,6 +34,7 @@ pub mod fractions;
 pub mod gate;
 pub mod mesh;
 pub mod sdf;
+mod state;
 pub mod tracing;
 pub mod triangulate;
 

@@ -2,6 +2,7 @@
 
 pub mod mapping;
 pub mod sampling;
+mod state;
 
 use crate::scene::Vec3;
 

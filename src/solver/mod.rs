@@ -9,6 +9,7 @@
 //! 5. implicit parcel update E6 with the new fluid velocity, then the move
 //!    with wall interaction and open boundaries.
 
+mod checkpoint;
 pub mod init;
 pub mod monitors;
 pub mod packing;

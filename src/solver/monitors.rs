@@ -5,6 +5,7 @@ use crate::grid::Grid;
 use crate::particles::mapping::Lattice;
 use crate::particles::Parcels;
 use crate::scene::{MonitorKind, Scene, Vec3};
+use crate::state::{StateReader, StateResult, StateWriter};
 use crate::theory::interfaces;
 
 /// Cross-section average of a cell field at heights `z`: each cell layer's
@@ -142,6 +143,35 @@ impl MonitorState {
                 self.cumulative[m] += acc;
             }
         }
+    }
+}
+
+impl MonitorState {
+    /// Checkpoint state (see [`crate::state`]): the cumulative fluxes and
+    /// the previous sample they are rated against.
+    pub fn save_state(&self, w: &mut StateWriter) -> std::io::Result<()> {
+        // Destructured so that a new field cannot be forgotten here.
+        let MonitorState {
+            specs: _,
+            cumulative,
+            last_cumulative,
+            last_time,
+        } = self;
+        w.tag("MONITORS")?;
+        w.f64s(cumulative)?;
+        w.f64s(last_cumulative)?;
+        w.f64(*last_time)
+    }
+
+    pub fn restore_state(&mut self, r: &mut StateReader) -> StateResult<()> {
+        r.tag("MONITORS")?;
+        r.f64s_same(&mut self.cumulative, "monitor fluxes")?;
+        r.f64s_same(
+            &mut self.last_cumulative,
+            "monitor fluxes at the last sample",
+        )?;
+        self.last_time = r.f64()?;
+        Ok(())
     }
 }
 

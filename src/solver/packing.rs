@@ -39,6 +39,7 @@ use crate::fluid::linalg::{axpy, Reducer};
 use crate::grid::Grid;
 use crate::models::harris_crighton;
 use crate::scene::StressSpec;
+use crate::state::{StateReader, StateResult, StateWriter};
 use rayon::prelude::*;
 
 // The constants below are project choices (numerical, not physical); the
@@ -393,6 +394,56 @@ impl Packing {
                 .for_each(|(s, z)| *s = z + beta * *s);
         }
         it
+    }
+}
+
+impl Packing {
+    /// Checkpoint state (see [`crate::state`]): the last solve's results.
+    /// The links and face offsets are built from the open fractions by
+    /// [`Packing::new`]; everything else is scratch that each solve rewrites
+    /// before reading it (the face coefficients of every link included).
+    pub fn save_state(&self, wr: &mut StateWriter) -> std::io::Result<()> {
+        // Destructured so that a new field cannot be forgotten here.
+        let Packing {
+            links: _,
+            face_offset: _,
+            w: _,
+            theta_star,
+            theta,
+            tau,
+            active: _,
+            res: _,
+            diag: _,
+            x: _,
+            r: _,
+            z: _,
+            s: _,
+            q: _,
+            red: _,
+            last_newton,
+            last_cg,
+            last_residual,
+        } = self;
+        wr.tag("PACKING")?;
+        wr.f64s(theta_star)?;
+        wr.f64s(theta)?;
+        wr.f64s(tau)?;
+        wr.usize(*last_newton)?;
+        wr.usize(*last_cg)?;
+        wr.f64(*last_residual)
+    }
+
+    /// Reads what [`Packing::save_state`] wrote into a solve built by
+    /// [`Packing::new`] on the restored open fractions.
+    pub fn restore_state(&mut self, rd: &mut StateReader) -> StateResult<()> {
+        rd.tag("PACKING")?;
+        rd.f64s_same(&mut self.theta_star, "predicted solids fraction")?;
+        rd.f64s_same(&mut self.theta, "end-of-step solids fraction")?;
+        rd.f64s_same(&mut self.tau, "implicit particle stress")?;
+        self.last_newton = rd.usize()?;
+        self.last_cg = rd.usize()?;
+        self.last_residual = rd.f64()?;
+        Ok(())
     }
 }
 
