@@ -82,6 +82,81 @@ impl ResultsFile {
         })
     }
 
+    /// Reopens the file of an interrupted run to continue it:
+    /// `<path>.partial` (or `<path>` if the run had already published it,
+    /// which is then moved back to `.partial`), keeping frames `0..n_frames`
+    /// (which must all be there) and removing any later ones.
+    pub fn resume(path: impl Into<PathBuf>, n_frames: usize) -> Result<Self> {
+        let path = path.into();
+        let partial = partial_path(&path);
+        if !partial.exists() && path.exists() {
+            std::fs::rename(&path, &partial).map_err(|e| IoError::io(&partial, e))?;
+        }
+        let h = |e| IoError::hdf5(&partial, e);
+        let file = hdf5::File::open_rw(&partial).map_err(h)?;
+        let format = file
+            .attr("format")
+            .and_then(|a| a.read_scalar::<VarLenUnicode>())
+            .map_err(h)?;
+        if format.as_str() != FORMAT_NAME {
+            return Err(IoError::invalid(
+                &partial,
+                format!("not a {FORMAT_NAME} file"),
+            ));
+        }
+        let frames = file.group("frames").map_err(h)?;
+        for name in frames.member_names().map_err(h)? {
+            match name.parse::<usize>() {
+                Ok(i) if i >= n_frames => frames.unlink(&name).map_err(h)?,
+                Ok(_) => {}
+                Err(_) => {
+                    return Err(IoError::invalid(
+                        &partial,
+                        format!("unexpected group /frames/{name}"),
+                    ))
+                }
+            }
+        }
+        for i in 0..n_frames {
+            if !frames.link_exists(&format!("{i:06}")) {
+                return Err(IoError::invalid(
+                    &partial,
+                    format!(
+                        "frame {i:06} is missing; {n_frames} had been written at the checkpoint"
+                    ),
+                ));
+            }
+        }
+        // The first frame wrote the grid attributes.
+        let grid = if file.attr_names().map_err(h)?.iter().any(|n| n == "origin") {
+            let v3 = |n: &str| -> Result<[f64; 3]> {
+                let v = file.attr(n).and_then(|a| a.read_raw::<f64>()).map_err(h)?;
+                v.try_into().map_err(|_| {
+                    IoError::invalid(&partial, format!("attribute {n} is not 3 values"))
+                })
+            };
+            let c = file
+                .attr("cells")
+                .and_then(|a| a.read_raw::<u64>())
+                .map_err(h)?;
+            let cells: [u64; 3] = c
+                .try_into()
+                .map_err(|_| IoError::invalid(&partial, "attribute cells is not 3 values"))?;
+            Some((v3("origin")?, v3("spacing")?, cells.map(|c| c as usize)))
+        } else {
+            None
+        };
+        file.flush().map_err(h)?;
+        Ok(ResultsFile {
+            file,
+            partial,
+            path,
+            frames,
+            n_frames,
+            grid,
+        })
+    }
+
     /// The final path (`results.h5`).
     pub fn path(&self) -> &Path {
         &self.path

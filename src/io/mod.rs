@@ -10,7 +10,8 @@
 //! | `series.pvd` | [`pvd`] | ParaView time series of the `.vtu` files |
 //! | `results.h5` | [`hdf5`] | all frames, grid as root attributes |
 //! | `monitors.csv` | [`monitors`] | monitor samples with units in the header |
-//! | `summary.json` | [`summary`] | run summary |
+//! | `summary.json` | [`summary`] | run summary (`status` completed or failed) |
+//! | `checkpoints/checkpoint_N.ckpt` | [`checkpoint`] | the complete state at step N, for `--restart` |
 //! | `*.stl` (`cpfd export-stl`) | [`stl`] | the walls as closed triangle surfaces |
 //!
 //! Atomicity rule: a file under its final name is always complete. Files
@@ -19,16 +20,21 @@
 //! (`results.h5`, `monitors.csv`) live under `<name>.partial` until their
 //! `finish()` renames them; an interrupted run leaves only `.partial` files
 //! for those. (`series.pvd` is rewritten atomically after each addition.)
+//! A run that fails closes and publishes them as they are (complete rows
+//! and frames up to the failure) and says so in `summary.json`.
+//! [`run_dir`] recognises, clears and cuts back the files of a run as a whole.
 //!
 //! All errors are returned as [`IoError`], naming the file; nothing panics on
 //! an I/O failure.
 
 pub mod atomic;
+pub mod checkpoint;
 pub mod error;
 pub mod frame;
 pub mod hdf5;
 pub mod monitors;
 pub mod pvd;
+pub mod run_dir;
 pub mod stl;
 pub mod summary;
 pub mod vtu;

@@ -14,8 +14,8 @@
 //! interrupted run leaves only the `.partial`.
 
 use std::fmt::Write as _;
-use std::fs::File;
-use std::io::Write;
+use std::fs::{File, OpenOptions};
+use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
 use super::atomic::{partial_path, publish_partial};
@@ -28,6 +28,8 @@ pub struct MonitorCsv {
     path: PathBuf,
     n_columns: usize,
     line: String,
+    /// Bytes written so far (header included).
+    bytes: u64,
 }
 
 impl MonitorCsv {
@@ -37,21 +39,77 @@ impl MonitorCsv {
         let path = path.into();
         let partial = partial_path(&path);
         let file = File::create(&partial).map_err(|e| IoError::io(&partial, e))?;
-        let mut line = String::from("time [s]");
-        for (name, unit) in columns {
-            line.push(',');
-            push_csv_field(&mut line, &format!("{name} [{unit}]"));
-        }
-        line.push('\n');
         let mut m = MonitorCsv {
             file,
             partial,
             path,
             n_columns: columns.len(),
-            line,
+            line: header(columns),
+            bytes: 0,
         };
         m.write_line()?;
         Ok(m)
+    }
+
+    /// Reopens the file of an interrupted run to continue it: `<path>.partial`
+    /// (or `<path>` if the run had already published it, which is then moved
+    /// back to `.partial`), whose header must be the one of `columns`, cut
+    /// back to its first `len` bytes (what had been written when the state
+    /// the run continues from was saved).
+    pub fn resume(path: impl Into<PathBuf>, columns: &[(&str, &str)], len: u64) -> Result<Self> {
+        let path = path.into();
+        let partial = partial_path(&path);
+        if !partial.exists() && path.exists() {
+            std::fs::rename(&path, &partial).map_err(|e| IoError::io(&partial, e))?;
+        }
+        let mut file = OpenOptions::new()
+            .read(true)
+            .write(true)
+            .open(&partial)
+            .map_err(|e| IoError::io(&partial, e))?;
+        let head = header(columns);
+        let mut found = vec![0u8; head.len()];
+        let size = file.metadata().map_err(|e| IoError::io(&partial, e))?.len();
+        if file.read_exact(&mut found).is_err() || found != head.as_bytes() {
+            return Err(IoError::invalid(
+                &partial,
+                "the header does not match the case's monitors",
+            ));
+        }
+        if size < len || len < head.len() as u64 {
+            return Err(IoError::invalid(
+                &partial,
+                format!("{size} bytes, but {len} had been written at the checkpoint"),
+            ));
+        }
+        file.set_len(len)
+            .and_then(|_| file.seek(SeekFrom::End(0)).map(|_| ()))
+            .map_err(|e| IoError::io(&partial, e))?;
+        Ok(MonitorCsv {
+            file,
+            partial,
+            path,
+            n_columns: columns.len(),
+            line: String::new(),
+            bytes: len,
+        })
+    }
+
+    /// Bytes written so far, header included.
+    pub fn len(&self) -> u64 {
+        self.bytes
+    }
+
+    /// Whether nothing (not even the header) has been written.
+    pub fn is_empty(&self) -> bool {
+        self.bytes == 0
+    }
+
+    /// `fsync`s what was written so far.
+    pub fn sync(&self) -> Result<()> {
+        self.file
+            .sync_data()
+            .map_err(|e| IoError::io(&self.partial, e))
     }
 
     /// The final path (`monitors.csv`).
@@ -87,7 +145,9 @@ impl MonitorCsv {
         self.file
             .write_all(self.line.as_bytes())
             .and_then(|_| self.file.flush())
-            .map_err(|e| IoError::io(&self.partial, e))
+            .map_err(|e| IoError::io(&self.partial, e))?;
+        self.bytes += self.line.len() as u64;
+        Ok(())
     }
 
     /// `fsync`s the file and renames it to its final name.
@@ -102,6 +162,17 @@ impl MonitorCsv {
         drop(file);
         publish_partial(&partial, &path)
     }
+}
+
+/// The header line `time [s],name [unit],…\n`.
+fn header(columns: &[(&str, &str)]) -> String {
+    let mut line = String::from("time [s]");
+    for (name, unit) in columns {
+        line.push(',');
+        push_csv_field(&mut line, &format!("{name} [{unit}]"));
+    }
+    line.push('\n');
+    line
 }
 
 fn push_csv_field(out: &mut String, s: &str) {
@@ -137,5 +208,32 @@ mod tests {
             "time [s],bed mass [kg],\"p,probe [Pa]\"\n0.0,1.5,101325.0\n0.001,1.25,NaN\n"
         );
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+
+    #[test]
+    fn resume_cuts_back_to_the_checkpoint() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("monitors.csv");
+        let cols = [("m", "kg")];
+        let mut m = MonitorCsv::create(&p, &cols).unwrap();
+        m.append_row(0.0, &[1.0]).unwrap();
+        let len = m.len();
+        m.append_row(1.0, &[2.0]).unwrap();
+        drop(m);
+        let mut m = MonitorCsv::resume(&p, &cols, len).unwrap();
+        m.append_row(1.5, &[3.0]).unwrap();
+        m.finish().unwrap();
+        assert_eq!(
+            std::fs::read_to_string(&p).unwrap(),
+            "time [s],m [kg]\n0.0,1.0\n1.5,3.0\n"
+        );
+        // From the published file too; a different header or a shorter file is refused.
+        let m = MonitorCsv::resume(&p, &cols, len).unwrap();
+        assert_eq!(m.len(), len);
+        drop(m);
+        let e = MonitorCsv::resume(&p, &[("n", "kg")], len).err().unwrap();
+        assert!(e.to_string().contains("header does not match"), "{e}");
+        let e = MonitorCsv::resume(&p, &cols, 1000).err().unwrap();
+        assert!(e.to_string().contains("had been written"), "{e}");
     }
 }

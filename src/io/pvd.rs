@@ -78,6 +78,21 @@ impl Series {
         Ok(s)
     }
 
+    /// Starts a series that already lists `frames` (time, grid file,
+    /// parcels file), as an interrupted run had written them, and writes it.
+    pub fn resume(path: impl Into<PathBuf>, frames: &[(f64, String, String)]) -> Result<Self> {
+        let mut s = Series {
+            path: path.into(),
+            entries: Vec::new(),
+        };
+        for (t, g, p) in frames {
+            s.push(*t, Part::Grid, g)?;
+            s.push(*t, Part::Parcels, p)?;
+        }
+        s.rewrite()?;
+        Ok(s)
+    }
+
     pub fn path(&self) -> &Path {
         &self.path
     }
