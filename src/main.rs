@@ -5,7 +5,7 @@
 use clap::{Parser, Subcommand};
 use cpfd::case::load_case;
 use cpfd::case::units::{parse_quantity, Dimension};
-use cpfd::driver::{self, RunError};
+use cpfd::driver::{self, RunError, RunOptions};
 use cpfd::geometry::triangulate::{wall_surfaces, ExportSpec};
 use cpfd::io::{write_stl, StlFormat};
 use cpfd::scene::{Boundary, Hindrance, Scene};
@@ -36,6 +36,13 @@ enum Command {
         /// Output folder (default: runs/<case name>/).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Replace a previous run in the output folder (its files are removed first).
+        #[arg(long)]
+        force: bool,
+        /// Continue the interrupted run in DIR from its newest checkpoint
+        /// (needs the unchanged case file; see `output.checkpoint_interval`).
+        #[arg(long, value_name = "DIR", conflicts_with_all = ["out", "force"])]
+        restart: Option<PathBuf>,
         /// No progress output.
         #[arg(long)]
         quiet: bool,
@@ -83,7 +90,13 @@ fn main() -> ExitCode {
         }
     };
     match cli.command {
-        Command::Run { case, out, quiet } => run(case, out, quiet),
+        Command::Run {
+            case,
+            out,
+            force,
+            restart,
+            quiet,
+        } => run(case, out, force, restart, quiet),
         Command::Check { case } => check(case),
         Command::ExportStl {
             case,
@@ -114,12 +127,25 @@ fn load(case: &Path) -> Result<(Scene, String), ExitCode> {
     })
 }
 
-fn run(case: PathBuf, out: Option<PathBuf>, quiet: bool) -> ExitCode {
+fn run(
+    case: PathBuf,
+    out: Option<PathBuf>,
+    force: bool,
+    restart: Option<PathBuf>,
+    quiet: bool,
+) -> ExitCode {
     let (scene, text) = match load(&case) {
         Ok(v) => v,
         Err(c) => return c,
     };
-    let out = out.unwrap_or_else(|| driver::default_out_dir(&scene));
+    let opts = RunOptions {
+        restart: restart.is_some(),
+        force,
+        fail_after_steps: None,
+    };
+    let out = restart
+        .or(out)
+        .unwrap_or_else(|| driver::default_out_dir(&scene));
     let end = scene.time.end;
     let tty = std::io::stderr().is_terminal();
     let bar = if !quiet && tty {
@@ -163,13 +189,18 @@ fn run(case: PathBuf, out: Option<PathBuf>, quiet: bool) -> ExitCode {
             );
         }
     };
-    let result = driver::run(&scene, &text, &out, &mut progress);
+    let result = driver::run(&scene, &text, &out, &opts, &mut progress);
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
     match result {
         Ok(s) => {
             if !quiet {
+                for r in &s.restarts {
+                    for why in &r.skipped {
+                        eprintln!("cpfd: note: skipped a checkpoint: {why}");
+                    }
+                }
                 eprintln!(
                     "cpfd: {} done: {} steps to t = {:.4e} s in {:.2} s wall; {} parcels present, {} exited, {} lost; output in {}",
                     s.case_name,
@@ -188,8 +219,18 @@ fn run(case: PathBuf, out: Option<PathBuf>, quiet: bool) -> ExitCode {
             eprintln!("error: {}: {e}", case.display());
             ExitCode::from(EXIT_INPUT)
         }
+        Err(RunError::Input(e)) => {
+            eprintln!("error: {e}");
+            ExitCode::from(EXIT_INPUT)
+        }
         Err(e) => {
             eprintln!("error: {e}");
+            if out.join("summary.json").is_file() {
+                eprintln!(
+                    "cpfd: {} holds the output up to the failure (summary.json: status \"failed\")",
+                    out.display()
+                );
+            }
             ExitCode::from(EXIT_SOLVER)
         }
     }

@@ -425,6 +425,9 @@ pub struct OutputSpec {
     pub interval: Option<f64>,
     /// Interval between monitor samples [s]; `None`: every step.
     pub monitor_interval: Option<f64>,
+    /// Interval of simulated time between checkpoints of the complete state
+    /// [s] (for `cpfd run --restart`); `None`: no checkpoints.
+    pub checkpoint_interval: Option<f64>,
     pub vtu: bool,
     pub hdf5: bool,
 }

@@ -1,13 +1,14 @@
 //! Writes sample output folders and reads them back.
 
+mod common;
 mod io_sample;
-use io_sample as common;
+use common::file_names;
 
 use std::fs;
 use std::path::Path;
 use std::sync::{Mutex, MutexGuard};
 
-use common::{write_folder, Sample, CELLS};
+use io_sample::{write_folder, Sample, CELLS};
 
 /// HDF5 opens files without `O_CLOEXEC`, so a child process spawned by one
 /// test (the Python check) inherits another test's open HDF5 descriptor and
@@ -16,15 +17,6 @@ use common::{write_folder, Sample, CELLS};
 fn serial() -> MutexGuard<'static, ()> {
     static LOCK: Mutex<()> = Mutex::new(());
     LOCK.lock().unwrap_or_else(|e| e.into_inner())
-}
-
-fn file_names(dir: &Path) -> Vec<String> {
-    let mut v: Vec<String> = fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    v.sort();
-    v
 }
 
 fn assert_no_leftovers(dir: &Path) {
@@ -277,7 +269,7 @@ fn zero_parcels_folder() {
     assert_no_leftovers(dir.path());
     let parcels = fs::read_to_string(dir.path().join("parcels_000000.vtu")).unwrap();
     assert!(parcels.contains("NumberOfPoints=\"0\" NumberOfCells=\"0\""));
-    for name in common::PARCEL_FIELDS {
+    for name in io_sample::PARCEL_FIELDS {
         assert!(parcels.contains(&format!("Name=\"{name}\"")));
     }
     let h5 = hdf5::File::open(dir.path().join("results.h5")).unwrap();

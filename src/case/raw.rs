@@ -298,6 +298,7 @@ pub struct RawTime {
 pub struct RawOutput {
     pub interval: Option<Quantity>,
     pub monitor_interval: Option<Quantity>,
+    pub checkpoint_interval: Option<Quantity>,
     pub vtu: Option<bool>,
     pub hdf5: Option<bool>,
 }

@@ -96,6 +96,7 @@ fn minimal_case_and_defaults() {
         OutputSpec {
             interval: None,
             monitor_interval: None,
+            checkpoint_interval: None,
             vtu: true,
             hdf5: true
         }
@@ -572,7 +573,7 @@ fn time_section() {
 #[test]
 fn output_section() {
     let o = ok(&with(
-        "[output]\ninterval = \"2 s\"\nmonitor_interval = \"10 ms\"\nvtu = false\nhdf5 = true\n",
+        "[output]\ninterval = \"2 s\"\nmonitor_interval = \"10 ms\"\ncheckpoint_interval = \"0.5 min\"\nvtu = false\nhdf5 = true\n",
     ))
     .output;
     assert_eq!(
@@ -580,6 +581,7 @@ fn output_section() {
         OutputSpec {
             interval: Some(2.0),
             monitor_interval: Some(0.01),
+            checkpoint_interval: Some(30.0),
             vtu: false,
             hdf5: true
         }
@@ -591,6 +593,14 @@ fn output_section() {
     assert_err(
         &with("[output]\nvtu = \"yes\"\n"),
         &["`output.vtu`", "invalid type"],
+    );
+    assert_err(
+        &with("[output]\ncheckpoint_interval = \"-1 s\"\n"),
+        &["`output.checkpoint_interval`", "must be > 0"],
+    );
+    assert_err(
+        &with("[output]\ncheckpoint_interval = \"1 m\"\n"),
+        &["`output.checkpoint_interval`"],
     );
 }
 

@@ -510,6 +510,7 @@ pub fn build_scene(src: &Source, raw: RawCase) -> R<Scene> {
         None => OutputSpec {
             interval: None,
             monitor_interval: None,
+            checkpoint_interval: None,
             vtu: true,
             hdf5: true,
         },
@@ -523,6 +524,11 @@ pub fn build_scene(src: &Source, raw: RawCase) -> R<Scene> {
                 .monitor_interval
                 .as_ref()
                 .map(|q| c.positive(&op.k("monitor_interval"), q, Dimension::Time))
+                .transpose()?,
+            checkpoint_interval: o
+                .checkpoint_interval
+                .as_ref()
+                .map(|q| c.positive(&op.k("checkpoint_interval"), q, Dimension::Time))
                 .transpose()?,
             vtu: o.vtu.unwrap_or(true),
             hdf5: o.hdf5.unwrap_or(true),

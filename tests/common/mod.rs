@@ -41,6 +41,7 @@ pub fn base_scene(size: Vec3, cells: [usize; 3], fluid: Option<FluidSpec>) -> Sc
         output: OutputSpec {
             interval: None,
             monitor_interval: None,
+            checkpoint_interval: None,
             vtu: false,
             hdf5: false,
         },
@@ -64,6 +65,16 @@ pub fn species(name: &str, density: f64, diameter: f64) -> Species {
         density,
         size: SizeDistribution::Fixed { diameter },
     }
+}
+
+/// The names in a folder, sorted.
+pub fn file_names(dir: &std::path::Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    v
 }
 
 /// Runs until `t_end`, calling `each` after every step.
