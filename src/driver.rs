@@ -595,7 +595,14 @@ fn input_error(out: &Path, e: impl std::fmt::Display) -> RunError {
 
 /// Checks that `out` may be written by a fresh run.
 fn check_out_dir(out: &Path, opts: &RunOptions) -> Result<Option<String>, RunError> {
-    let previous = run_dir::previous_run(out).map_err(|e| RunError::Input(e.to_string()))?;
+    if out.exists() && !out.is_dir() {
+        return Err(RunError::Input(format!(
+            "output folder {} exists and is not a folder",
+            out.display()
+        )));
+    }
+    let previous =
+        run_dir::previous_run(out).map_err(|e| RunError::Input(format!("output folder: {e}")))?;
     if let (Some(f), false) = (&previous, opts.force) {
         let hint = if checkpoint::list_checkpoints(&checkpoint_dir(out))?.is_empty() {
             String::new()
@@ -612,6 +619,7 @@ fn check_out_dir(out: &Path, opts: &RunOptions) -> Result<Option<String>, RunErr
 
 /// Finds the checkpoint to continue from and reads it into `sim`.
 fn restore(out: &Path, sha: &str, sim: &mut Simulation) -> Result<RunState, RunError> {
+    let interval = sim.scene.output.checkpoint_interval;
     if !out.is_dir() {
         return Err(input_error(out, "no such folder"));
     }
@@ -625,10 +633,15 @@ fn restore(out: &Path, sha: &str, sim: &mut Simulation) -> Result<RunState, RunE
     let (info, bad) = checkpoint::latest_checkpoint(&dir).map_err(|e| input_error(out, e))?;
     let skipped: Vec<String> = bad.iter().map(|e| e.to_string()).collect();
     let Some(info) = info else {
-        let why = if skipped.is_empty() {
-            "there is none (the case needs `output.checkpoint_interval`)".to_string()
-        } else {
+        let why = if !skipped.is_empty() {
             format!("every one is damaged: {}", skipped.join("; "))
+        } else if let Some(i) = interval {
+            format!(
+                "none was written (the first is due at t = {i} s); \
+                 start the run again with --force"
+            )
+        } else {
+            "there is none: the case has no `output.checkpoint_interval`".to_string()
         };
         return Err(input_error(
             out,

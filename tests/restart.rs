@@ -7,45 +7,21 @@
 //! Run in release mode (`cargo test --release --test restart`).
 
 mod common;
+use common::cli::{cpfd, root, serial, settling_case};
 use common::file_names;
 
 use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
-use std::sync::{Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
 use cpfd::io::checkpoint::{checkpoint_dir, latest_checkpoint};
 use cpfd::solver::{Simulation, Timers};
 use cpfd::state::{StateReader, StateWriter};
 
-/// One test at a time: each runs the solver in child processes and some
-/// time their kills; two at once on a small machine would only slow both.
-/// (It also keeps HDF5 descriptors of one test out of another's children.)
-fn serial() -> MutexGuard<'static, ()> {
-    static LOCK: Mutex<()> = Mutex::new(());
-    LOCK.lock().unwrap_or_else(|e| e.into_inner())
-}
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn cpfd() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_cpfd"));
-    c.env("HDF5_USE_FILE_LOCKING", "FALSE");
-    c
-}
-
 /// `cases/ci_settling_short.toml` with frames every 0.1 s and checkpoints every 0.2 s.
-fn settling_case() -> String {
-    let text = fs::read_to_string(root().join("cases/ci_settling_short.toml")).unwrap();
-    let out = text.replace(
-        "interval = \"0.25 s\"",
-        "interval = \"0.1 s\"\ncheckpoint_interval = \"0.2 s\"",
-    );
-    assert_ne!(out, text, "ci_settling_short.toml changed: adapt the test");
-    out
+fn settling() -> String {
+    settling_case("interval = \"0.1 s\"\ncheckpoint_interval = \"0.2 s\"")
 }
 
 /// Sand in water above a gate across the column (a 5 mm slab, one cell
@@ -323,7 +299,7 @@ fn restarts(dir: &Path) -> Vec<serde_json::Value> {
 fn killed_run_continued_from_its_checkpoint_ends_bit_for_bit_as_an_uninterrupted_one() {
     let _g = serial();
     let tmp = tempfile::tempdir().unwrap();
-    let case = write_case(tmp.path(), "settling.toml", &settling_case());
+    let case = write_case(tmp.path(), "settling.toml", &settling());
     let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
     run_ok(&case, "--out", &a);
     assert!(
@@ -352,7 +328,7 @@ fn killed_run_continued_from_its_checkpoint_ends_bit_for_bit_as_an_uninterrupted
         &b,
         &["holds a previous run", "--force", "--restart"],
     );
-    let changed = settling_case().replace("seed = 1", "seed = 2");
+    let changed = settling().replace("seed = 1", "seed = 2");
     let changed = write_case(tmp.path(), "changed.toml", &changed);
     run_refused(&changed, "--restart", &b, &["another case file"]);
 
@@ -410,6 +386,38 @@ fn gate_run_continued_from_before_and_after_the_gate_opens() {
     let r = restarts(&b);
     assert_eq!(r.len(), 2, "{r:?}");
     assert_eq!(r[0]["step"], 300);
+}
+
+/// A run that failed (here by the driver's testing aid) after a checkpoint
+/// has published its files under their final names; `--restart` takes
+/// them back and ends as the uninterrupted run.
+#[test]
+fn failed_run_continued_from_its_checkpoint_ends_as_an_uninterrupted_one() {
+    use cpfd::driver::{self, RunOptions};
+    let _g = serial();
+    let tmp = tempfile::tempdir().unwrap();
+    let text = settling();
+    let scene = cpfd::case::parse_case(&text, "settling.toml").unwrap();
+    let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
+    let run = |out: &Path, opts: RunOptions| driver::run(&scene, &text, out, &opts, &mut |_| {});
+    run(&a, RunOptions::default()).unwrap();
+    let fail = RunOptions {
+        fail_after_steps: Some(450),
+        ..Default::default()
+    };
+    run(&b, fail).unwrap_err();
+    assert!(b.join("monitors.csv").exists() && b.join("results.h5").exists());
+    let failed: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(b.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(failed["status"], "failed");
+    let restart = RunOptions {
+        restart: true,
+        ..Default::default()
+    };
+    let s = run(&b, restart).unwrap();
+    assert_eq!(s.restarts.len(), 1);
+    assert_eq!(s.restarts[0].step, 400);
+    assert_same_results(&a, &b);
 }
 
 /// Runs `sim` to its end time.

@@ -86,8 +86,8 @@ fn remove(path: &Path) -> Result<()> {
     }
 }
 
-/// A file or folder in `out` that shows a run was written there (the first
-/// in name order), if any: its name.
+/// A file or folder in `out` that shows a run was written there, if any:
+/// its name.
 pub fn previous_run(out: &Path) -> Result<Option<String>> {
     if !out.exists() {
         return Ok(None);
@@ -95,11 +95,14 @@ pub fn previous_run(out: &Path) -> Result<Option<String>> {
     if !out.is_dir() {
         return Err(IoError::invalid(out, "exists and is not a folder"));
     }
-    let mut found = names(out)?.into_iter().find(|n| is_run_file(n));
-    if found.is_none() && checkpoint_dir(out).is_dir() {
-        found = Some("checkpoints/".into());
+    // The most telling one first: the run's own files, its checkpoints, its frames.
+    if let Some(f) = RUN_FILES.iter().find(|f| out.join(f).exists()) {
+        return Ok(Some(f.to_string()));
     }
-    Ok(found)
+    if checkpoint_dir(out).is_dir() {
+        return Ok(Some("checkpoints/".into()));
+    }
+    Ok(names(out)?.into_iter().find(|n| is_run_file(n)))
 }
 
 /// Removes every file of a previous run from `out` (frames, series,
@@ -220,6 +223,12 @@ mod tests {
         );
         fs::create_dir(out.join("checkpoints")).unwrap();
         assert_eq!(previous_run(out).unwrap().as_deref(), Some("checkpoints/"));
+        fs::remove_dir(out.join("checkpoints")).unwrap();
+        touch(out, &["parcels_000003.vtu"]);
+        assert_eq!(
+            previous_run(out).unwrap().as_deref(),
+            Some("parcels_000003.vtu")
+        );
         fs::write(tmp.path().join("file"), b"").unwrap();
         assert!(previous_run(&tmp.path().join("file")).is_err());
     }

@@ -2,6 +2,8 @@
 //! every number it depends on.
 #![allow(dead_code)]
 
+pub mod cli;
+
 use cpfd::scene::*;
 use cpfd::solver::Simulation;
 
