@@ -9,7 +9,7 @@ use cpfd::driver::{self, RunError, RunOptions};
 use cpfd::geometry::triangulate::{wall_surfaces, ExportSpec};
 use cpfd::io::{write_stl, StlFormat};
 use cpfd::scene::{Boundary, Hindrance, Scene};
-use cpfd::solver::Simulation;
+use cpfd::solver::{SetupError, Simulation};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -216,7 +216,7 @@ fn run(
             ExitCode::SUCCESS
         }
         Err(RunError::Setup(e)) => {
-            eprintln!("error: {}: {e}", case.display());
+            eprintln!("error: {}", setup_error(&case, &text, &e));
             ExitCode::from(EXIT_INPUT)
         }
         Err(RunError::Input(e)) => {
@@ -236,15 +236,26 @@ fn run(
     }
 }
 
+/// A setup error as the case reader's errors read: at the key's line when
+/// it concerns one.
+fn setup_error(case: &Path, text: &str, e: &SetupError) -> String {
+    match e.key() {
+        Some((key, message)) => {
+            cpfd::case::locate(text, &case.display().to_string(), key, message).to_string()
+        }
+        None => format!("{}: {e}", case.display()),
+    }
+}
+
 fn check(case: PathBuf) -> ExitCode {
-    let (scene, _) = match load(&case) {
+    let (scene, text) = match load(&case) {
         Ok(v) => v,
         Err(c) => return c,
     };
     let sim = match Simulation::new(&scene) {
         Ok(s) => s,
         Err(e) => {
-            eprintln!("error: {}: {e}", case.display());
+            eprintln!("error: {}", setup_error(&case, &text, &e));
             return ExitCode::from(EXIT_INPUT);
         }
     };

@@ -1,9 +1,15 @@
-//! Every file in tests/bad_cases/ starts with `# expect: <substring>`; parsing
-//! it must fail with an error whose Display contains that substring. Every
-//! file in cases/ must parse.
+//! Every file in tests/bad_cases/ starts with one or more `# expect:
+//! <substring>` lines; reading it, or else setting up the solver from it
+//! (problems found only then, such as a fill region inside the solids),
+//! must fail with an error whose Display contains every substring and
+//! names the file, the line and the key. Every file in cases/ must parse.
+
+mod common;
 
 use std::fs;
 use std::path::{Path, PathBuf};
+
+use common::cli::expected_messages;
 
 fn toml_files(dir: &Path) -> Vec<PathBuf> {
     let mut v: Vec<PathBuf> = fs::read_dir(dir)
@@ -23,28 +29,35 @@ fn bad_cases_fail_with_the_expected_message() {
     let mut failures = Vec::new();
     for f in &files {
         let text = fs::read_to_string(f).unwrap();
-        let expect = text
-            .lines()
-            .next()
-            .and_then(|l| l.strip_prefix("# expect:"))
-            .unwrap_or_else(|| panic!("{}: first line must be `# expect: ...`", f.display()))
-            .trim()
-            .to_string();
-        match cpfd::case::load_case(f) {
-            Ok(_) => failures.push(format!(
-                "{}: parsed, but expected an error containing {expect:?}",
-                f.display()
-            )),
-            Err(e) => {
-                let msg = e.to_string();
-                if !msg.contains(&expect) {
-                    failures.push(format!("{}: expected {expect:?} in:\n{msg}", f.display()));
+        let expect = expected_messages(&text)
+            .unwrap_or_else(|| panic!("{}: first line must be `# expect: ...`", f.display()));
+        let e = match cpfd::case::load_case(f) {
+            Err(e) => e,
+            Ok((scene, text)) => match cpfd::solver::Simulation::new(&scene) {
+                Ok(_) => {
+                    failures.push(format!(
+                        "{}: parsed and set up, but expected an error containing {expect:?}",
+                        f.display()
+                    ));
+                    continue;
                 }
-                // Every error names the file and, except I/O errors, a line.
-                assert!(msg.starts_with(&f.display().to_string()), "{msg}");
-                assert!(e.line.is_some(), "{}: no line in {msg}", f.display());
+                Err(e) => {
+                    let (key, message) = e.key().unwrap_or_else(|| {
+                        panic!("{}: setup error names no key: {e}", f.display())
+                    });
+                    cpfd::case::locate(&text, &f.display().to_string(), key, message)
+                }
+            },
+        };
+        let msg = e.to_string();
+        for x in &expect {
+            if !msg.contains(x.as_str()) {
+                failures.push(format!("{}: expected {x:?} in:\n{msg}", f.display()));
             }
         }
+        // Every error names the file and, except I/O errors, a line.
+        assert!(msg.starts_with(&f.display().to_string()), "{msg}");
+        assert!(e.line.is_some(), "{}: no line in {msg}", f.display());
     }
     assert!(failures.is_empty(), "\n{}", failures.join("\n\n"));
 }

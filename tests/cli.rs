@@ -1,6 +1,8 @@
 //! The `cpfd` binary: exit codes (0 ok, 2 bad input, 1 solver failure), no
 //! panic on any bad case file, and the files a run writes.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -27,13 +29,7 @@ fn bad_cases_exit_2_with_the_message_and_no_panic_nor_output() {
     let tmp = tempfile::tempdir().unwrap();
     for f in toml_files(&root().join("tests/bad_cases")) {
         let text = std::fs::read_to_string(&f).unwrap();
-        let expect = text
-            .lines()
-            .next()
-            .and_then(|l| l.strip_prefix("# expect:"))
-            .unwrap()
-            .trim()
-            .to_string();
+        let expect = common::cli::expected_messages(&text).unwrap();
         for sub in ["check", "run"] {
             let out_dir = tmp.path().join(f.file_stem().unwrap());
             let mut cmd = cpfd();
@@ -51,12 +47,14 @@ fn bad_cases_exit_2_with_the_message_and_no_panic_nor_output() {
                 f.display(),
                 o.status.code()
             );
-            assert!(
-                stderr.contains(&expect),
-                "{} {}: {expect:?} not in:\n{stderr}",
-                sub,
-                f.display()
-            );
+            for x in &expect {
+                assert!(
+                    stderr.contains(x.as_str()),
+                    "{} {}: {x:?} not in:\n{stderr}",
+                    sub,
+                    f.display()
+                );
+            }
             assert!(
                 !stderr.contains("panicked"),
                 "{}: panic:\n{stderr}",

@@ -111,6 +111,33 @@ pub fn parse_case(text: &str, source: &str) -> Result<Scene, CaseError> {
     validate::build_scene(&src, raw)
 }
 
+/// A [`CaseError`] about the key at `key` (a path such as `fill[0].region`
+/// or `solid`) of the case `text`, located in it like the reader's own
+/// errors: for problems found after reading, when the solver is set up
+/// (e.g. a fill region that lies inside the solids).
+pub fn locate(text: &str, source: &str, key: &str, message: &str) -> CaseError {
+    let doc = toml_edit::ImDocument::parse(text).ok();
+    let src = Source {
+        file: source,
+        text,
+        doc,
+    };
+    let mut path = Vec::new();
+    for part in key.split('.') {
+        let mut it = part.split('[');
+        if let Some(k) = it.next().filter(|k| !k.is_empty()) {
+            path.push(Seg::Key(k.to_string()));
+        }
+        for ix in it {
+            match ix.trim_end_matches(']').parse() {
+                Ok(i) => path.push(Seg::Index(i)),
+                Err(_) => path.push(Seg::Key(ix.to_string())),
+            }
+        }
+    }
+    src.at_path(CaseErrorKind::Invalid, &path, message.to_string())
+}
+
 /// Read and parse a case file; returns the scene and the raw text (for
 /// archiving next to the results).
 pub fn load_case(path: &Path) -> Result<(Scene, String), CaseError> {

@@ -1091,3 +1091,21 @@ fn stl_solids_are_read_relative_to_the_case_file() {
     let m = msg("[[solid]]\nshape = \"stl\"\nfile = \"meshes/junk.stl\"\n");
     assert!(m.contains("not an STL file"), "{m}");
 }
+
+#[test]
+fn locate_points_at_a_key_found_after_reading() {
+    let text = "version = 1\n[[solid]]\nshape = \"box\"\n[[fill]]\nspecies = \"s\"\nregion = { shape = \"box\" }\n";
+    let e = super::locate(text, "c.toml", "fill[0].region", "inside the solids");
+    assert_eq!(
+        (e.line, e.key.as_deref()),
+        (Some(6), Some("fill[0].region"))
+    );
+    assert!(
+        e.to_string()
+            .starts_with("c.toml:6:10: `fill[0].region` = { shape = \"box\" }: inside the solids"),
+        "{e}"
+    );
+    let e = super::locate(text, "c.toml", "solid", "fill the domain");
+    assert_eq!(e.key.as_deref(), Some("solid"));
+    assert!(e.line.is_some(), "{e}");
+}

@@ -200,11 +200,12 @@ mod tests {
         );
         fs::create_dir(out.join("checkpoints")).unwrap();
         touch(&out.join("checkpoints"), &["checkpoint_000000000010.ckpt"]);
+        assert_eq!(previous_run(out).unwrap().as_deref(), Some("summary.json"));
+        cut_back_to_checkpoint(out, 1).unwrap();
         assert_eq!(
             previous_run(out).unwrap().as_deref(),
-            Some("grid_000000.vtu")
+            Some("monitors.csv.partial")
         );
-        cut_back_to_checkpoint(out, 1).unwrap();
         assert_eq!(
             names(out).unwrap(),
             [

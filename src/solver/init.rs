@@ -16,6 +16,25 @@ pub struct FillReport {
     pub real_particles: f64,
     /// Solids volume placed [m³].
     pub solids_volume: f64,
+    /// Open volume of the region [m³] (cell parts times the cells' open fractions).
+    pub open_volume: f64,
+    /// Parcels not placed because no open point was found in their cell's
+    /// part of the region (it lies inside a solid there).
+    pub skipped: usize,
+}
+
+/// A fill that places no parcel because its region lies inside the solids
+/// is an error naming it (`fill[i].region`).
+pub fn check_fills(reports: &[FillReport]) -> Result<(), super::SetupError> {
+    for (i, r) in reports.iter().enumerate() {
+        if r.parcels == 0 && (r.open_volume <= 0.0 || r.skipped > 0) {
+            return Err(super::SetupError::at_key(
+                &format!("fill[{i}].region"),
+                "the region lies entirely inside the solids: no parcel can be placed",
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Overlap of the box [lo, hi] with cell `ijk`: (min, max, volume).
@@ -97,6 +116,7 @@ pub fn fill_parcels(
             }
         };
         let first = parcels.len();
+        let mut skipped = 0;
         for (mn, mx, vo) in parts {
             let n = count_in(vo, &mut rng, per_volume);
             let m = if fill.placement == Placement::Lattice {
@@ -127,6 +147,7 @@ pub fn fill_parcels(
                     }
                 }
                 if !geo.solids.is_empty() && geo.solid_distance(x) <= 0.0 {
+                    skipped += 1;
                     continue;
                 }
                 let d = sampler.sample(rng.gen::<f64>());
@@ -171,6 +192,8 @@ pub fn fill_parcels(
             parcels: created,
             real_particles: real,
             solids_volume: if created > 0 { v_target } else { 0.0 },
+            open_volume: v_open,
+            skipped,
         });
     }
     reports

@@ -155,9 +155,25 @@ pub struct Simulation {
     rho_species: Vec<f64>,
 }
 
-/// A problem with the scene found when building the simulation.
+/// A problem with the scene found when building the simulation. One that
+/// concerns a key of the case is made by [`SetupError::at_key`], so that
+/// the case reader can point at it ([`SetupError::key`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct SetupError(pub String);
+
+impl SetupError {
+    /// An error about the case key `key` (a path such as `fill[0].region`).
+    pub fn at_key(key: &str, message: &str) -> Self {
+        SetupError(format!("`{key}`: {message}"))
+    }
+
+    /// The key and the message of an error made by [`SetupError::at_key`].
+    pub fn key(&self) -> Option<(&str, &str)> {
+        let rest = self.0.strip_prefix('`')?;
+        let (key, message) = rest.split_once("`: ")?;
+        Some((key, message))
+    }
+}
 
 impl std::fmt::Display for SetupError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -173,8 +189,14 @@ impl Simulation {
         let grid = Grid::new(g.origin, g.size, g.cells, periodic);
         let geo = Geometry::new(&grid, &scene.boundaries, &scene.solids);
         if geo.cell_open.iter().all(|&o| o == 0.0) {
-            return Err(SetupError(
-                "the solids fill the whole domain: no open cell is left".into(),
+            let key = if scene.solids.len() == 1 {
+                "solid[0]"
+            } else {
+                "solid"
+            };
+            return Err(SetupError::at_key(
+                key,
+                "the solids fill the whole domain: no open cell is left",
             ));
         }
         let mut ends = [[false; 2]; 3];
@@ -190,6 +212,7 @@ impl Simulation {
         let nsp = scene.species.len();
         let mut parcels = Parcels::default();
         let fills = init::fill_parcels(scene, &grid, &geo, &mut parcels);
+        init::check_fills(&fills)?;
         let rho_species: Vec<f64> = scene.species.iter().map(|s| s.density).collect();
         let mon = monitors::MonitorState::new(scene, fluid.is_some()).map_err(SetupError)?;
         let nc = grid.ncells();

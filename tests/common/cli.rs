@@ -32,3 +32,14 @@ pub fn settling_case(output: &str) -> String {
     assert_ne!(t, text, "ci_settling_short.toml changed: adapt the test");
     t
 }
+
+/// The substrings a bad case's error must contain: its leading
+/// `# expect: …` lines (`None` if the first line is not one).
+pub fn expected_messages(text: &str) -> Option<Vec<String>> {
+    let v: Vec<String> = text
+        .lines()
+        .map_while(|l| l.strip_prefix("# expect:"))
+        .map(|l| l.trim().to_string())
+        .collect();
+    (!v.is_empty()).then_some(v)
+}
