@@ -841,6 +841,9 @@ fn write_checkpoint(
 ) -> Result<(), IoError> {
     let t0 = Instant::now();
     outs.csv.sync()?;
+    if let Some(h5) = &outs.h5 {
+        h5.sync()?;
+    }
     rs.csv_bytes = outs.csv.len();
     rs.checkpoints += 1;
     let wall_now = rs.wall_before + wall.elapsed().as_secs_f64();

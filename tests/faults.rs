@@ -225,6 +225,18 @@ fn a_previous_run_is_replaced_only_with_force_and_only_its_files() {
         before,
         "refused run touched the files"
     );
+    // A case that fails to set up leaves the old run alone, even with --force.
+    let o = cpfd()
+        .arg("run")
+        .arg(root().join("tests/bad_cases/fill_inside_solid.toml"))
+        .arg("--out")
+        .arg(&out)
+        .arg("--force")
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(out.join("grid_000099.vtu").exists() && out.join("checkpoints").exists());
     let o = run(&["--force"]);
     assert_eq!(
         o.status.code(),

@@ -212,6 +212,17 @@ impl ResultsFile {
         Ok(name)
     }
 
+    /// Flushes the file and `fsync`s it, so that what it holds survives a
+    /// crash of the machine (before a checkpoint refers to it).
+    pub fn sync(&self) -> Result<()> {
+        self.file
+            .flush()
+            .map_err(|e| IoError::hdf5(&self.partial, e))?;
+        std::fs::File::open(&self.partial)
+            .and_then(|f| f.sync_all())
+            .map_err(|e| IoError::io(&self.partial, e))
+    }
+
     /// Closes the file and renames `<path>.partial` to `<path>`.
     pub fn finish(self) -> Result<()> {
         let ResultsFile {
