@@ -663,7 +663,7 @@ fn restore(out: &Path, sha: &str, sim: &mut Simulation) -> Result<RunState, RunE
                 "{} was written for another case file (SHA-256 {}…, this file {}…); \
                  a run continues only with its unchanged case file",
                 path.display(),
-                &case_sha256[..case_sha256.len().min(12)],
+                case_sha256.chars().take(12).collect::<String>(),
                 &sha[..12]
             ),
         ));

@@ -11,13 +11,13 @@
 //! steps            u64      steps taken
 //! payload          …        the state, as the driver wrote it (crate::state encoding)
 //! payload_length   u64
-//! payload_sha256   32 bytes
+//! sha256           32 bytes SHA-256 of everything before payload_length
 //! end magic        8 bytes  "CPFDEND\0"
 //! ```
 //!
 //! A checkpoint is written with [`write_atomic`] (temporary file, `fsync`,
 //! rename), so one under its final name is complete; the trailer's length
-//! and SHA-256 of the payload detect a file damaged later. Only the newest
+//! and SHA-256 (of header and payload) detect a file damaged later. Only the newest
 //! `keep` checkpoints are kept.
 
 use std::fs::{self, File};
@@ -115,19 +115,20 @@ where
     fs::create_dir_all(dir).map_err(|e| IoError::io(dir, e))?;
     let path = dir.join(file_name(steps));
     write_atomic(&path, |w| {
-        w.write_all(MAGIC)?;
-        w.write_all(&FORMAT_VERSION.to_le_bytes())?;
-        put_str(w, case_sha256)?;
-        put_str(w, solver_version)?;
-        w.write_all(&time.to_bits().to_le_bytes())?;
-        w.write_all(&steps.to_le_bytes())?;
         let mut h = Hashing {
             inner: &mut *w,
             sha: Sha256::new(),
             len: 0,
         };
+        h.write_all(MAGIC)?;
+        h.write_all(&FORMAT_VERSION.to_le_bytes())?;
+        put_str(&mut h, case_sha256)?;
+        put_str(&mut h, solver_version)?;
+        h.write_all(&time.to_bits().to_le_bytes())?;
+        h.write_all(&steps.to_le_bytes())?;
+        let header = h.len;
         payload(&mut h)?;
-        let (len, digest) = (h.len, h.sha.finalize());
+        let (len, digest) = (h.len - header, h.sha.finalize());
         w.write_all(&len.to_le_bytes())?;
         w.write_all(&digest)?;
         w.write_all(END_MAGIC)
@@ -204,8 +205,10 @@ pub fn read_info(path: &Path) -> Result<CheckpointInfo> {
         return Err(damaged("too short"));
     }
     let payload_len = bytes - payload_offset - TRAILER;
+    // The checksum covers the header and the payload: read them again.
+    r.seek(SeekFrom::Start(0)).map_err(io)?;
     let mut sha = Sha256::new();
-    let mut left = payload_len;
+    let mut left = payload_offset + payload_len;
     let mut buf = vec![0u8; 1 << 16];
     while left > 0 {
         let k = left.min(buf.len() as u64) as usize;
@@ -311,6 +314,13 @@ mod tests {
         let k = bytes.len() - 50;
         bytes[k] ^= 1;
         fs::write(&p, &bytes).unwrap();
+        let e = read_info(&p).unwrap_err().to_string();
+        assert!(e.contains("damaged checkpoint (checksum)"), "{e}");
+        // The header is covered too (here the case hash "abc" → "abb").
+        let mut head = fs::read(&p).unwrap();
+        head[k] ^= 1;
+        head[26] ^= 1;
+        fs::write(&p, &head).unwrap();
         let e = read_info(&p).unwrap_err().to_string();
         assert!(e.contains("damaged checkpoint (checksum)"), "{e}");
         let (info, bad) = latest_checkpoint(dir).unwrap();
