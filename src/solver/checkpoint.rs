@@ -116,10 +116,15 @@ impl Simulation {
             timers,
             balance,
             monitors,
+            // Rebuilt from the restored walls (with friction).
+            wall_density: _,
             // Scratch of one step: rewritten before being read.
             mobility: _,
             dprime: _,
             accel: _,
+            fric_scale: _,
+            trial: _,
+            trial_vel: _,
             exited: _,
             old_pos: _,
             cell_dep: _,
@@ -220,6 +225,10 @@ impl Simulation {
         r.f64s_same(&mut self.drag_diameter, "species drag diameters")?;
         if let Some(f) = self.fluid.as_mut() {
             f.restore_state(r)?;
+        }
+        if self.scene.friction.is_some() {
+            // Wall area per volume follows the open fractions too.
+            self.wall_density = self.geo.wall_area_density(&self.grid);
         }
         if self.packing.is_some() {
             // The links follow the open fractions, which gates may have changed.
