@@ -48,13 +48,18 @@ fn main() {
             }
             it = f.last_iterations;
         }
-        let up = sim
+        let up = sim.parcels.vel.iter().fold(0.0f64, |m, v| {
+            m.max((v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt())
+        });
+        let n = sim.parcels.len().max(1) as f64;
+        let rms = (sim
             .parcels
             .vel
             .iter()
-            .fold(0.0f64, |m, v| m.max((v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()));
-        let n = sim.parcels.len().max(1) as f64;
-        let rms = (sim.parcels.vel.iter().map(|v| v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sum::<f64>() / n).sqrt();
+            .map(|v| v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+            .sum::<f64>()
+            / n)
+            .sqrt();
         let tp = sim.theta_p.iter().fold(0.0f64, |m, v| m.max(*v));
         let tau = sim.tau.iter().fold(0.0f64, |m, v| m.max(*v));
         println!(

@@ -496,6 +496,21 @@ fn saved_state_continues_bit_for_bit_in_a_fresh_simulation() {
     );
 }
 
+/// With friction (its wall term's wall area per volume follows the gate):
+/// the gate case with a `[friction]` section, saved before and after the
+/// gate opens.
+#[test]
+fn saved_state_with_friction_continues_bit_for_bit() {
+    let _g = serial();
+    let friction = GATE_CASE.replace(
+        "[walls]",
+        "[friction]\nstatic_coefficient = 0.6\ndynamic_coefficient = 0.45\nslip_velocity = \"5 cm/s\"\n\
+         packing_width = 0.05\nwall_coefficient = 0.4\njanssen_k = 0.4\n\n[walls]",
+    );
+    assert_state_round_trip(&friction, "friction (gate closed)", 100, 0.6);
+    assert_state_round_trip(&friction, "friction (gate open)", 500, 0.6);
+}
+
 #[test]
 fn state_of_another_case_is_refused() {
     let mut wide = cpfd::case::parse_case(GATE_CASE, "gate").unwrap();

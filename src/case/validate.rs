@@ -407,7 +407,8 @@ pub fn build_scene(src: &Source, raw: RawCase) -> R<Scene> {
                     "friction needs a [stress] section: its normal force is the particle-stress force",
                 ));
             }
-            let dynamic_coefficient = c.pos_f(&fp.k("dynamic_coefficient"), f.dynamic_coefficient)?;
+            let dynamic_coefficient =
+                c.pos_f(&fp.k("dynamic_coefficient"), f.dynamic_coefficient)?;
             let static_coefficient = c.pos_f(&fp.k("static_coefficient"), f.static_coefficient)?;
             if static_coefficient < dynamic_coefficient {
                 return Err(c.err(
@@ -420,9 +421,18 @@ pub fn build_scene(src: &Source, raw: RawCase) -> R<Scene> {
             Some(FrictionSpec {
                 static_coefficient,
                 dynamic_coefficient,
-                slip_velocity: c.positive(&fp.k("slip_velocity"), &f.slip_velocity, Dimension::Velocity)?,
+                slip_velocity: c.positive(
+                    &fp.k("slip_velocity"),
+                    &f.slip_velocity,
+                    Dimension::Velocity,
+                )?,
                 packing_width: c.in_open(&fp.k("packing_width"), f.packing_width, 0.0, 1.0, "")?,
-                wall_coefficient: c.in_closed(&fp.k("wall_coefficient"), f.wall_coefficient, 0.0, 10.0)?,
+                wall_coefficient: c.in_closed(
+                    &fp.k("wall_coefficient"),
+                    f.wall_coefficient,
+                    0.0,
+                    10.0,
+                )?,
                 janssen_k: c.in_closed(&fp.k("janssen_k"), f.janssen_k, 0.0, 1.0)?,
             })
         }

@@ -278,7 +278,11 @@ impl Geometry {
                     let face_open = |side: usize| {
                         let mut f = ijk;
                         f[a] += side;
-                        let at_end = if side == 0 { f[a] == 0 } else { f[a] == grid.n[a] };
+                        let at_end = if side == 0 {
+                            f[a] == 0
+                        } else {
+                            f[a] == grid.n[a]
+                        };
                         if at_end && !self.periodic[a] && self.parcel_wall[a][side] {
                             0.0
                         } else {

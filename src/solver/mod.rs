@@ -775,9 +775,7 @@ impl Simulation {
                     .for_each(|(i, (dpr, acc))| (*dpr, *acc, _) = kernel(i, *dpr, *acc));
             }
         } else {
-            self.dprime
-                .par_iter_mut()
-                .for_each(|d| *d /= 1.0 + dt * *d);
+            self.dprime.par_iter_mut().for_each(|d| *d /= 1.0 + dt * *d);
         }
         if self.fluid.is_some() {
             let vol = self.grid.cell_volume();
@@ -805,8 +803,8 @@ impl Simulation {
                         v[1] = mass * dpr[i] * x / vol;
                         v[2] = sv * dt * dps / vol;
                         v[3] = sv * (1.0 - dt * dps) * x / vol;
-                        v[4] = sv * (1.0 - dt * dps) * dt * is
-                            / (rho_sp[p.species[i] as usize] * vol);
+                        v[4] =
+                            sv * (1.0 - dt * dps) * dt * is / (rho_sp[p.species[i] as usize] * vol);
                         true
                     },
                     &mut [
@@ -1141,7 +1139,8 @@ fn friction_update(
     if fnorm > 0.0 {
         let xr = [0, 1, 2].map(|a| x[a] - fi.hmin * s[a] / fnorm);
         let inside = (0..3).all(|a| {
-            xr[a] >= fi.grid.origin[a] && xr[a] <= fi.grid.origin[a] + fi.grid.n[a] as f64 * fi.grid.h[a]
+            xr[a] >= fi.grid.origin[a]
+                && xr[a] <= fi.grid.origin[a] + fi.grid.n[a] as f64 * fi.grid.h[a]
         });
         if inside && fi.cell_open[cell_of(fi.grid, xr)] > 0.0 {
             for a in 0..3 {
