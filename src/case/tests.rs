@@ -96,6 +96,7 @@ fn minimal_case_and_defaults() {
         OutputSpec {
             interval: None,
             monitor_interval: None,
+            checkpoint_interval: None,
             vtu: true,
             hdf5: true
         }
@@ -572,7 +573,7 @@ fn time_section() {
 #[test]
 fn output_section() {
     let o = ok(&with(
-        "[output]\ninterval = \"2 s\"\nmonitor_interval = \"10 ms\"\nvtu = false\nhdf5 = true\n",
+        "[output]\ninterval = \"2 s\"\nmonitor_interval = \"10 ms\"\ncheckpoint_interval = \"0.5 min\"\nvtu = false\nhdf5 = true\n",
     ))
     .output;
     assert_eq!(
@@ -580,6 +581,7 @@ fn output_section() {
         OutputSpec {
             interval: Some(2.0),
             monitor_interval: Some(0.01),
+            checkpoint_interval: Some(30.0),
             vtu: false,
             hdf5: true
         }
@@ -591,6 +593,14 @@ fn output_section() {
     assert_err(
         &with("[output]\nvtu = \"yes\"\n"),
         &["`output.vtu`", "invalid type"],
+    );
+    assert_err(
+        &with("[output]\ncheckpoint_interval = \"-1 s\"\n"),
+        &["`output.checkpoint_interval`", "must be > 0"],
+    );
+    assert_err(
+        &with("[output]\ncheckpoint_interval = \"1 m\"\n"),
+        &["`output.checkpoint_interval`"],
     );
 }
 
@@ -1080,4 +1090,22 @@ fn stl_solids_are_read_relative_to_the_case_file() {
     );
     let m = msg("[[solid]]\nshape = \"stl\"\nfile = \"meshes/junk.stl\"\n");
     assert!(m.contains("not an STL file"), "{m}");
+}
+
+#[test]
+fn locate_points_at_a_key_found_after_reading() {
+    let text = "version = 1\n[[solid]]\nshape = \"box\"\n[[fill]]\nspecies = \"s\"\nregion = { shape = \"box\" }\n";
+    let e = super::locate(text, "c.toml", "fill[0].region", "inside the solids");
+    assert_eq!(
+        (e.line, e.key.as_deref()),
+        (Some(6), Some("fill[0].region"))
+    );
+    assert!(
+        e.to_string()
+            .starts_with("c.toml:6:10: `fill[0].region` = { shape = \"box\" }: inside the solids"),
+        "{e}"
+    );
+    let e = super::locate(text, "c.toml", "solid", "fill the domain");
+    assert_eq!(e.key.as_deref(), Some("solid"));
+    assert!(e.line.is_some(), "{e}");
 }

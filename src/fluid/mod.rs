@@ -32,6 +32,7 @@
 //! It is solved for `p'` by Jacobi-preconditioned conjugate gradients.
 
 pub mod linalg;
+mod state;
 
 use crate::grid::Grid;
 use crate::scene::{Boundary, FluidSpec, Vec3, WallSlip};

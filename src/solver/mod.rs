@@ -9,6 +9,7 @@
 //! 5. implicit parcel update E6 with the new fluid velocity, then the move
 //!    with wall interaction and open boundaries.
 
+mod checkpoint;
 pub mod init;
 pub mod monitors;
 pub mod packing;
@@ -169,9 +170,25 @@ pub struct Simulation {
     rho_species: Vec<f64>,
 }
 
-/// A problem with the scene found when building the simulation.
+/// A problem with the scene found when building the simulation. One that
+/// concerns a key of the case is made by [`SetupError::at_key`], so that
+/// the case reader can point at it ([`SetupError::key`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct SetupError(pub String);
+
+impl SetupError {
+    /// An error about the case key `key` (a path such as `fill[0].region`).
+    pub fn at_key(key: &str, message: &str) -> Self {
+        SetupError(format!("`{key}`: {message}"))
+    }
+
+    /// The key and the message of an error made by [`SetupError::at_key`].
+    pub fn key(&self) -> Option<(&str, &str)> {
+        let rest = self.0.strip_prefix('`')?;
+        let (key, message) = rest.split_once("`: ")?;
+        Some((key, message))
+    }
+}
 
 impl std::fmt::Display for SetupError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -187,8 +204,14 @@ impl Simulation {
         let grid = Grid::new(g.origin, g.size, g.cells, periodic);
         let geo = Geometry::new(&grid, &scene.boundaries, &scene.solids);
         if geo.cell_open.iter().all(|&o| o == 0.0) {
-            return Err(SetupError(
-                "the solids fill the whole domain: no open cell is left".into(),
+            let key = if scene.solids.len() == 1 {
+                "solid[0]"
+            } else {
+                "solid"
+            };
+            return Err(SetupError::at_key(
+                key,
+                "the solids fill the whole domain: no open cell is left",
             ));
         }
         let mut ends = [[false; 2]; 3];
@@ -204,6 +227,7 @@ impl Simulation {
         let nsp = scene.species.len();
         let mut parcels = Parcels::default();
         let fills = init::fill_parcels(scene, &grid, &geo, &mut parcels);
+        init::check_fills(&fills)?;
         let rho_species: Vec<f64> = scene.species.iter().map(|s| s.density).collect();
         let mon = monitors::MonitorState::new(scene, fluid.is_some()).map_err(SetupError)?;
         let nc = grid.ncells();
@@ -757,9 +781,7 @@ impl Simulation {
                     .for_each(|(i, (dpr, acc))| (*dpr, *acc, _) = kernel(i, *dpr, *acc));
             }
         } else {
-            self.dprime
-                .par_iter_mut()
-                .for_each(|d| *d /= 1.0 + dt * *d);
+            self.dprime.par_iter_mut().for_each(|d| *d /= 1.0 + dt * *d);
         }
         if self.fluid.is_some() {
             for a in 0..3 {
@@ -1141,7 +1163,8 @@ fn friction_update(
     if fnorm > 0.0 {
         let xr = [0, 1, 2].map(|a| x[a] - fi.hmin * s[a] / fnorm);
         let inside = (0..3).all(|a| {
-            xr[a] >= fi.grid.origin[a] && xr[a] <= fi.grid.origin[a] + fi.grid.n[a] as f64 * fi.grid.h[a]
+            xr[a] >= fi.grid.origin[a]
+                && xr[a] <= fi.grid.origin[a] + fi.grid.n[a] as f64 * fi.grid.h[a]
         });
         if inside && fi.cell_open[cell_of(fi.grid, xr)] > 0.0 {
             for a in 0..3 {

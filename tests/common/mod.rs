@@ -2,6 +2,8 @@
 //! every number it depends on.
 #![allow(dead_code)]
 
+pub mod cli;
+
 use cpfd::scene::*;
 use cpfd::solver::Simulation;
 
@@ -42,6 +44,7 @@ pub fn base_scene(size: Vec3, cells: [usize; 3], fluid: Option<FluidSpec>) -> Sc
         output: OutputSpec {
             interval: None,
             monitor_interval: None,
+            checkpoint_interval: None,
             vtu: false,
             hdf5: false,
         },
@@ -65,6 +68,16 @@ pub fn species(name: &str, density: f64, diameter: f64) -> Species {
         density,
         size: SizeDistribution::Fixed { diameter },
     }
+}
+
+/// The names in a folder, sorted.
+pub fn file_names(dir: &std::path::Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    v
 }
 
 /// Runs until `t_end`, calling `each` after every step.
