@@ -706,6 +706,22 @@ impl Fluid {
         });
     }
 
+    /// One pressure-correction solve on the current coefficients and
+    /// right-hand side (set by the last [`Fluid::step`]); returns the CG
+    /// iterations. Kernel entry point for `benches/kernels.rs`.
+    #[doc(hidden)]
+    pub fn bench_pressure_solve(
+        &mut self,
+        grid: &Grid,
+        tol: f64,
+        max_iter: usize,
+    ) -> Result<usize, FluidError> {
+        let dirichlet = (0..3)
+            .any(|a| (0..2).any(|s| matches!(self.bc[a][s], Boundary::PressureOutlet { .. })));
+        self.solve_pressure(grid, tol, max_iter, dirichlet)?;
+        Ok(self.last_iterations)
+    }
+
     fn solve_pressure(
         &mut self,
         grid: &Grid,

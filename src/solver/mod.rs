@@ -717,6 +717,21 @@ impl Simulation {
         self.timers.push += t0.elapsed().as_secs_f64();
     }
 
+    /// Stage 3 alone (grid → parcel interpolation, drag, the fluid's
+    /// implicit-drag sums): kernel entry point for `benches/kernels.rs`.
+    #[doc(hidden)]
+    pub fn bench_forces(&mut self) {
+        self.parcel_forces();
+    }
+
+    /// Stage 5 alone (interpolation of the new fluid velocity, implicit
+    /// update, move), on the D' and accelerations of the last forces stage:
+    /// kernel entry point for `benches/kernels.rs`.
+    #[doc(hidden)]
+    pub fn bench_push(&mut self) {
+        self.push();
+    }
+
     /// Removes exited parcels and parcels with non-finite state (counted as lost).
     fn remove_exited(&mut self) {
         let mut i = 0;
