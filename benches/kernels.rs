@@ -11,7 +11,11 @@
 //!   synthetic sediment;
 //! * `stream`: STREAM-like copy and triad over three arrays much larger than
 //!   the last-level cache (`CPFD_STREAM_MIB` MiB each, default 512), on one
-//!   thread and on the rayon pool.
+//!   thread (`copy_1t`, `triad_1t`) and on the rayon pool when it has more
+//!   (`copy_2t`, …).
+//!
+//! Group names carry the pool's thread count (`particles_1t/deposit`), so
+//! runs with different `RAYON_NUM_THREADS` keep separate results.
 //!
 //! The particle kernels and the pressure solve run on `cases/bench_settling.toml`
 //! (524 288 parcels, 10 240 cells) after two steps. Everything runs inside a
@@ -54,7 +58,7 @@ fn particle_kernels(c: &mut Criterion) {
     let p = pool();
     let mut sim = p.install(settling_sim);
     let n = sim.parcels.len() as u64;
-    let mut g = c.benchmark_group("particles");
+    let mut g = c.benchmark_group(format!("particles_{}t", p.current_num_threads()));
     g.throughput(Throughput::Elements(n));
     g.bench_function("deposit", |b| b.iter(|| p.install(|| sim.map_to_grid())));
     g.bench_function("forces", |b| b.iter(|| p.install(|| sim.bench_forces())));
@@ -84,7 +88,7 @@ fn pressure(c: &mut Criterion) {
     );
     let grid = sim.grid.clone();
     let fl = sim.fluid.as_mut().expect("bench case has a fluid");
-    let mut g = c.benchmark_group("pressure");
+    let mut g = c.benchmark_group(format!("pressure_{}t", p.current_num_threads()));
     g.throughput(Throughput::Elements(cells));
     g.bench_function("pcg", |b| {
         b.iter(|| {
@@ -126,7 +130,7 @@ fn packing(c: &mut Criterion) {
     // 1/(ρp (1 + Δt Dp)): glass in water, Δt 1 ms, Dp ≈ 40 1/s.
     let mob = vec![1.0 / (2500.0 * 1.04); g.ncells()];
     let mut pk = Packing::new(&g, &open, &fo);
-    let mut grp = c.benchmark_group("packing");
+    let mut grp = c.benchmark_group(format!("packing_{}t", p.current_num_threads()));
     grp.throughput(Throughput::Elements(g.ncells() as u64));
     grp.bench_function("solve", |b| {
         b.iter(|| {
@@ -168,34 +172,38 @@ fn stream(c: &mut Criterion) {
             black_box(&b);
         })
     });
+    // The same on the rayon pool, when it has more than one thread.
     let p = pool();
-    g.throughput(Throughput::Bytes((2 * n * 8) as u64));
-    g.bench_function("copy_pool", |bch| {
-        bch.iter(|| {
-            p.install(|| {
-                b.par_chunks_mut(1 << 16)
-                    .zip(a.par_chunks(1 << 16))
-                    .for_each(|(x, y)| x.copy_from_slice(y))
-            });
-            black_box(&b);
-        })
-    });
-    g.throughput(Throughput::Bytes((3 * n * 8) as u64));
-    g.bench_function("triad_pool", |bch| {
-        bch.iter(|| {
-            p.install(|| {
-                b.par_chunks_mut(1 << 16)
-                    .zip(a.par_chunks(1 << 16))
-                    .zip(cc.par_chunks(1 << 16))
-                    .for_each(|((x, y), z)| {
-                        for ((x, y), z) in x.iter_mut().zip(y).zip(z) {
-                            *x = y + s * z;
-                        }
-                    })
-            });
-            black_box(&b);
-        })
-    });
+    let t = p.current_num_threads();
+    if t > 1 {
+        g.throughput(Throughput::Bytes((2 * n * 8) as u64));
+        g.bench_function(format!("copy_{t}t"), |bch| {
+            bch.iter(|| {
+                p.install(|| {
+                    b.par_chunks_mut(1 << 16)
+                        .zip(a.par_chunks(1 << 16))
+                        .for_each(|(x, y)| x.copy_from_slice(y))
+                });
+                black_box(&b);
+            })
+        });
+        g.throughput(Throughput::Bytes((3 * n * 8) as u64));
+        g.bench_function(format!("triad_{t}t"), |bch| {
+            bch.iter(|| {
+                p.install(|| {
+                    b.par_chunks_mut(1 << 16)
+                        .zip(a.par_chunks(1 << 16))
+                        .zip(cc.par_chunks(1 << 16))
+                        .for_each(|((x, y), z)| {
+                            for ((x, y), z) in x.iter_mut().zip(y).zip(z) {
+                                *x = y + s * z;
+                            }
+                        })
+                });
+                black_box(&b);
+            })
+        });
+    }
     g.finish();
 }
 

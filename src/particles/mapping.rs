@@ -45,10 +45,23 @@ pub struct Mapper<'a> {
     pub valid: FaceValidity,
     pub cell_open: &'a [f64],
     pub face_open: [&'a [f64]; 3],
+    /// Open fraction 1 on every node of the face lattices 0–2 and the cells
+    /// (index 3), from [`unit_open`]; [`Mapper::new`] fills it in.
+    pub unit_open: [bool; 4],
+}
+
+/// `s.floor()` as an integer and the fraction `s − floor(s)`, without the
+/// libm call the baseline x86-64 target makes for `floor` (no SSE4.1
+/// `roundsd`): the same bits for every finite `s` of an i64, and for NaN.
+#[inline(always)]
+fn floor_frac(s: f64) -> (i64, f64) {
+    let t = s as i64;
+    let i = if (t as f64) > s { t - 1 } else { t };
+    (i, s - i as f64)
 }
 
 /// 1-D nodes and weights along one axis.
-#[inline]
+#[inline(always)]
 fn axis_weights(
     s: f64,
     n: usize,
@@ -56,9 +69,7 @@ fn axis_weights(
     periodic: bool,
     ends: [bool; 2],
 ) -> ([usize; 2], [f64; 2]) {
-    let i0f = s.floor();
-    let f = s - i0f;
-    let i0 = i0f as i64;
+    let (i0, f) = floor_frac(s);
     let mut idx = [i0, i0 + 1];
     let mut w = [1.0 - f, f];
     let n = n as i64;
@@ -90,40 +101,141 @@ fn axis_weights(
     ([idx[0] as usize, idx[1] as usize], w)
 }
 
+/// Lattice number of the specialised stencils: the face lattice of axis 0–2, cells 3.
+const CELL: usize = 3;
+
+/// Per axis, the two 1-D nodes and weights of a position for the face
+/// lattice of that axis and for the centred ones.
+#[derive(Clone, Copy)]
+struct Axes {
+    face: [([usize; 2], [f64; 2]); 3],
+    centred: [([usize; 2], [f64; 2]); 3],
+}
+
 impl<'a> Mapper<'a> {
+    /// The mapper of a grid and its open fractions; notes which lattices
+    /// are open everywhere (no solid), where the stencil skips the open
+    /// fractions (a product with 1.0: the same bits).
+    pub fn new(
+        grid: &'a Grid,
+        valid: FaceValidity,
+        cell_open: &'a [f64],
+        face_open: [&'a [f64]; 3],
+    ) -> Self {
+        Mapper {
+            grid,
+            valid,
+            cell_open,
+            face_open,
+            unit_open: unit_open(cell_open, face_open),
+        }
+    }
+
     /// Stencil of position `x` on `lattice`.
     #[inline]
     pub fn stencil(&self, lattice: Lattice, x: Vec3) -> Stencil {
+        let ax = self.axes(x);
+        match lattice {
+            Lattice::Cell => self.corners::<CELL>(&ax),
+            Lattice::Face(0) => self.corners::<0>(&ax),
+            Lattice::Face(1) => self.corners::<1>(&ax),
+            Lattice::Face(_) => self.corners::<2>(&ax),
+        }
+    }
+
+    /// The stencils of `x` on the three face lattices, from one set of axis weights.
+    #[inline]
+    pub fn face_stencils(&self, x: Vec3) -> [Stencil; 3] {
+        let ax = self.axes(x);
+        [
+            self.corners::<0>(&ax),
+            self.corners::<1>(&ax),
+            self.corners::<2>(&ax),
+        ]
+    }
+
+    /// The stencils of `x` on the face lattices 0–2 and the cells (index 3),
+    /// from one set of axis weights.
+    #[inline]
+    pub fn stencils(&self, x: Vec3) -> [Stencil; 4] {
+        let ax = self.axes(x);
+        [
+            self.corners::<0>(&ax),
+            self.corners::<1>(&ax),
+            self.corners::<2>(&ax),
+            self.corners::<CELL>(&ax),
+        ]
+    }
+
+    /// The 1-D nodes and weights of `x` along each axis, for the faces
+    /// normal to it and for the cell centres (`s − 0.5`): what every
+    /// lattice's stencil is built from.
+    #[inline(always)]
+    fn axes(&self, x: Vec3) -> Axes {
+        let g = self.grid;
+        let mut ax = Axes {
+            face: [([0; 2], [0.0; 2]); 3],
+            centred: [([0; 2], [0.0; 2]); 3],
+        };
+        for a in 0..3 {
+            let s = (x[a] - g.origin[a]) / g.h[a];
+            let (n, per, ends) = (g.n[a], g.periodic[a], self.valid.ends[a]);
+            ax.face[a] = axis_weights(s - 0.0, n, false, per, ends);
+            ax.centred[a] = axis_weights(s - 0.5, n, true, per, ends);
+        }
+        ax
+    }
+
+    /// The 8 nodes and weights on lattice `L` (face axis 0–2, or `CELL`),
+    /// the lattice known at compile time.
+    #[inline(always)]
+    fn corners<const L: usize>(&self, ax: &Axes) -> Stencil {
         let g = self.grid;
         let mut ax_idx = [[0usize; 2]; 3];
         let mut ax_w = [[0.0f64; 2]; 3];
         let mut dims = g.n;
         for a in 0..3 {
-            let centred = lattice != Lattice::Face(a);
-            let s = (x[a] - g.origin[a]) / g.h[a] - if centred { 0.5 } else { 0.0 };
-            let (i, w) = axis_weights(s, g.n[a], centred, g.periodic[a], self.valid.ends[a]);
-            ax_idx[a] = i;
-            ax_w[a] = w;
-            if !centred {
+            (ax_idx[a], ax_w[a]) = if L == a {
                 dims[a] += 1;
-            }
+                ax.face[a]
+            } else {
+                ax.centred[a]
+            };
         }
-        let open: &[f64] = match lattice {
-            Lattice::Cell => self.cell_open,
-            Lattice::Face(a) => self.face_open[a],
+        let open: &[f64] = if L == CELL {
+            self.cell_open
+        } else {
+            self.face_open[L]
         };
         let mut st = Stencil {
             idx: [0; 8],
             w: [0.0; 8],
         };
+        // (w_x w_y) w_z, the product in the order of the general case.
+        let mut wxy = [0.0; 4];
+        let mut ixy = [0usize; 4];
+        for q in 0..4 {
+            let (qi, qj) = (q & 1, q >> 1);
+            wxy[q] = ax_w[0][qi] * ax_w[1][qj];
+            ixy[q] = ax_idx[0][qi] + dims[0] * ax_idx[1][qj];
+        }
+        let plane = dims[0] * dims[1];
         let mut sum = 0.0;
-        for q in 0..8 {
-            let (qi, qj, qk) = (q & 1, (q >> 1) & 1, (q >> 2) & 1);
-            let id = ax_idx[0][qi] + dims[0] * (ax_idx[1][qj] + dims[1] * ax_idx[2][qk]);
-            let w = ax_w[0][qi] * ax_w[1][qj] * ax_w[2][qk] * open[id];
-            st.idx[q] = id;
-            st.w[q] = w;
-            sum += w;
+        if self.unit_open[L] {
+            for q in 0..8 {
+                let w = wxy[q & 3] * ax_w[2][q >> 2];
+                st.idx[q] = ixy[q & 3] + plane * ax_idx[2][q >> 2];
+                st.w[q] = w;
+                sum += w;
+            }
+        } else {
+            for q in 0..8 {
+                let id = ixy[q & 3] + plane * ax_idx[2][q >> 2];
+                let w = wxy[q & 3] * ax_w[2][q >> 2] * open[id];
+                st.idx[q] = id;
+                st.w[q] = w;
+                sum += w;
+            }
         }
         if sum > 0.0 {
             let inv = 1.0 / sum;
@@ -137,81 +249,165 @@ impl<'a> Mapper<'a> {
     /// Value of `field` (on `lattice`) at `x`.
     #[inline]
     pub fn interpolate(&self, lattice: Lattice, field: &[f64], x: Vec3) -> f64 {
-        let st = self.stencil(lattice, x);
+        self.stencil(lattice, x).gather(field)
+    }
+}
+
+impl Stencil {
+    /// Σ w field[idx]: the value of `field` at the stencil's position.
+    #[inline(always)]
+    pub fn gather(&self, field: &[f64]) -> f64 {
         let mut v = 0.0;
         for q in 0..8 {
-            v += st.w[q] * field[st.idx[q]];
+            v += self.w[q] * field[self.idx[q]];
         }
         v
     }
 }
 
+/// Which lattices (faces of axis 0–2, cells) have open fraction 1 everywhere.
+pub fn unit_open(cell_open: &[f64], face_open: [&[f64]; 3]) -> [bool; 4] {
+    let all = |v: &[f64]| v.iter().all(|&o| o == 1.0);
+    [
+        all(face_open[0]),
+        all(face_open[1]),
+        all(face_open[2]),
+        all(cell_open),
+    ]
+}
+
 /// Number of deposition chunks: fixed, so sums do not depend on the thread count.
 pub const CHUNKS: usize = 4;
 
-/// Private per-chunk buffers for `nq` quantities on a lattice of `len` nodes.
+/// One lattice of a [`Deposit`]: `len` nodes, at most `nq` quantities,
+/// at `offset` in each chunk buffer (quantity-major).
+#[derive(Debug, Clone, Copy, Default)]
+struct Segment {
+    len: usize,
+    nq: usize,
+    offset: usize,
+}
+
+/// Private per-chunk buffers for several lattices, each with its number of
+/// nodes and of quantities, so that one pass over the parcels deposits on
+/// all of them.
 #[derive(Debug, Clone, Default)]
 pub struct Deposit {
-    pub len: usize,
-    pub nq: usize,
-    /// `CHUNKS` buffers, each `nq * len`, quantity-major.
+    segs: Vec<Segment>,
+    /// `CHUNKS` buffers, each holding every lattice's `nq * len` values.
     bufs: Vec<Vec<f64>>,
 }
 
 impl Deposit {
+    /// One lattice of `len` nodes and `nq` quantities.
     pub fn new(len: usize, nq: usize) -> Self {
+        Self::lattices(&[(len, nq)])
+    }
+
+    /// Several lattices, `(nodes, quantities)` each, numbered in that order.
+    pub fn lattices(spec: &[(usize, usize)]) -> Self {
+        let mut offset = 0;
+        let segs: Vec<Segment> = spec
+            .iter()
+            .map(|&(len, nq)| {
+                assert!(nq <= 16, "a deposit carries at most 16 quantities");
+                let s = Segment { len, nq, offset };
+                offset += len * nq;
+                s
+            })
+            .collect();
         Deposit {
-            len,
-            nq,
-            bufs: (0..CHUNKS).map(|_| vec![0.0; len * nq]).collect(),
+            segs,
+            bufs: (0..CHUNKS).map(|_| vec![0.0; offset]).collect(),
         }
     }
 
-    /// Deposits parcels `0..n`: `f(p, &mut [f64; NQ])` gives each quantity's
-    /// value for parcel `p` (or `None` to skip), spread with `stencil(p)`.
-    /// Results go to `out[q]` (each of length `len`), overwritten; the number
-    /// of quantities is `out.len()`, at most the `nq` the buffers were made for.
+    /// Deposits parcels `0..n` on lattice 0: `values(p, &stencil(p), &mut [f64; NQ])`
+    /// gives each quantity's value for parcel `p` (or returns false to skip it),
+    /// spread with the stencil it is given. Results go to `out[q]` (each of
+    /// length `len`), overwritten; the number of quantities is `out.len()`,
+    /// at most the `nq` the buffers were made for.
     pub fn run<S, F>(&mut self, n: usize, stencil: S, values: F, out: &mut [&mut [f64]])
     where
         S: Fn(usize) -> Stencil + Sync,
-        F: Fn(usize, &mut [f64]) -> bool + Sync,
+        F: Fn(usize, &Stencil, &mut [f64]) -> bool + Sync,
     {
-        assert!(
-            out.len() <= self.nq && self.nq <= 16,
-            "deposit has too few buffers"
+        self.run_multi(
+            n,
+            [0],
+            |p| [stencil(p)],
+            |p, _, st, v| values(p, st, v),
+            [out],
         );
-        let nq = out.len();
-        let len = self.len;
+    }
+
+    /// Deposits parcels `0..n` on the `K` lattices `lat` in one pass:
+    /// `stencils(p)` gives parcel `p`'s stencil on each, `values(p, k, &st,
+    /// v)` its quantities on the `k`-th of them (or false to skip that
+    /// lattice), and `out[k][q]` receives quantity `q` of lattice `lat[k]`.
+    /// Each node's sum runs over the parcels in the same order as a
+    /// deposit on that lattice alone: the same bits, for any thread count.
+    pub fn run_multi<const K: usize, S, F>(
+        &mut self,
+        n: usize,
+        lat: [usize; K],
+        stencils: S,
+        values: F,
+        out: [&mut [&mut [f64]]; K],
+    ) where
+        S: Fn(usize) -> [Stencil; K] + Sync,
+        F: Fn(usize, usize, &Stencil, &mut [f64]) -> bool + Sync,
+    {
+        let segs: [Segment; K] = lat.map(|l| self.segs[l]);
+        let nqs: [usize; K] = std::array::from_fn(|k| out[k].len());
+        for k in 0..K {
+            assert!(nqs[k] <= segs[k].nq, "deposit has too few buffers");
+            for o in out[k].iter() {
+                assert_eq!(o.len(), segs[k].len, "output length differs from the lattice");
+            }
+        }
         let chunk = n.div_ceil(CHUNKS).max(1);
         self.bufs.par_iter_mut().enumerate().for_each(|(c, buf)| {
-            buf[..nq * len].iter_mut().for_each(|v| *v = 0.0);
+            for (sg, nq) in segs.iter().zip(nqs) {
+                buf[sg.offset..sg.offset + nq * sg.len]
+                    .iter_mut()
+                    .for_each(|v| *v = 0.0);
+            }
             let start = (c * chunk).min(n);
             let end = ((c + 1) * chunk).min(n);
             let mut vals = [0.0f64; 16];
             for p in start..end {
-                if !values(p, &mut vals[..nq]) {
-                    continue;
-                }
-                let st = stencil(p);
-                for q in 0..8 {
-                    let w = st.w[q];
-                    if w != 0.0 {
-                        for k in 0..nq {
-                            buf[k * len + st.idx[q]] += w * vals[k];
+                let sts = stencils(p);
+                for k in 0..K {
+                    let (st, sg, nq) = (&sts[k], segs[k], nqs[k]);
+                    if !values(p, k, st, &mut vals[..nq]) {
+                        continue;
+                    }
+                    let b = &mut buf[sg.offset..sg.offset + nq * sg.len];
+                    for q in 0..8 {
+                        let w = st.w[q];
+                        if w != 0.0 {
+                            for (j, v) in vals[..nq].iter().enumerate() {
+                                b[j * sg.len + st.idx[q]] += w * v;
+                            }
                         }
                     }
                 }
             }
         });
         let bufs = &self.bufs;
-        for (k, o) in out.iter_mut().enumerate() {
-            o.par_iter_mut().enumerate().for_each(|(i, v)| {
-                let mut s = 0.0;
-                for b in bufs.iter() {
-                    s += b[k * len + i];
-                }
-                *v = s;
-            });
+        for (k, o) in out.into_iter().enumerate() {
+            let sg = segs[k];
+            for (j, o) in o.iter_mut().enumerate() {
+                let base = sg.offset + j * sg.len;
+                o.par_iter_mut().enumerate().for_each(|(i, v)| {
+                    let mut s = 0.0;
+                    for b in bufs.iter() {
+                        s += b[base + i];
+                    }
+                    *v = s;
+                });
+            }
         }
     }
 }
@@ -221,12 +417,7 @@ mod tests {
     use super::*;
 
     fn mapper_for(g: &Grid, open: &[f64], fo: &[Vec<f64>; 3], ends: [[bool; 2]; 3]) -> f64 {
-        let m = Mapper {
-            grid: g,
-            valid: FaceValidity { ends },
-            cell_open: open,
-            face_open: [&fo[0], &fo[1], &fo[2]],
-        };
+        let m = Mapper::new(g, FaceValidity { ends }, open, [&fo[0], &fo[1], &fo[2]]);
         // Sum of weights is 1 everywhere, for every lattice, near walls too.
         let mut worst: f64 = 0.0;
         for s in 0..1000 {
@@ -268,14 +459,14 @@ mod tests {
             vec![1.0; g.nfaces(1)],
             vec![1.0; g.nfaces(2)],
         ];
-        let m = Mapper {
-            grid: &g,
-            valid: FaceValidity {
+        let m = Mapper::new(
+            &g,
+            FaceValidity {
                 ends: [[false; 2]; 3],
             },
-            cell_open: &open,
-            face_open: [&fo[0], &fo[1], &fo[2]],
-        };
+            &open,
+            [&fo[0], &fo[1], &fo[2]],
+        );
         let field: Vec<f64> = (0..g.ncells())
             .map(|c| {
                 let x = g.cell_centre(g.cell_ijk(c));
@@ -299,14 +490,14 @@ mod tests {
             vec![1.0; g.nfaces(1)],
             vec![1.0; g.nfaces(2)],
         ];
-        let m = Mapper {
-            grid: &g,
-            valid: FaceValidity {
+        let m = Mapper::new(
+            &g,
+            FaceValidity {
                 ends: [[false; 2]; 3],
             },
-            cell_open: &open,
-            face_open: [&fo[0], &fo[1], &fo[2]],
-        };
+            &open,
+            [&fo[0], &fo[1], &fo[2]],
+        );
         let pos: Vec<Vec3> = (0..101)
             .map(|p| {
                 let t = p as f64 / 100.0;
@@ -318,7 +509,7 @@ mod tests {
         dep.run(
             pos.len(),
             |p| m.stencil(Lattice::Cell, pos[p]),
-            |p, v| {
+            |p, _, v| {
                 v[0] = 1.0 + p as f64;
                 true
             },

@@ -17,7 +17,7 @@ use crate::fluid::{sync_periodic_faces, Fluid, FluidError};
 use crate::geometry::{Geometry, WallOutcome};
 use crate::grid::Grid;
 use crate::models::{drag, harris_crighton};
-use crate::particles::mapping::{Deposit, FaceValidity, Lattice, Mapper};
+use crate::particles::mapping::{self, Deposit, FaceValidity, Mapper};
 use crate::particles::Parcels;
 use crate::scene::{Boundary, Scene, Vec3};
 use rayon::prelude::*;
@@ -102,13 +102,26 @@ pub struct Balance {
     pub mass_lost: f64,
 }
 
-fn mapper<'a>(grid: &'a Grid, geo: &'a Geometry, valid: FaceValidity) -> Mapper<'a> {
+fn mapper<'a>(
+    grid: &'a Grid,
+    geo: &'a Geometry,
+    valid: FaceValidity,
+    unit_open: [bool; 4],
+) -> Mapper<'a> {
     Mapper {
         grid,
         valid,
         cell_open: &geo.cell_open,
         face_open: [&geo.face_open[0], &geo.face_open[1], &geo.face_open[2]],
+        unit_open,
     }
+}
+
+fn unit_open(geo: &Geometry) -> [bool; 4] {
+    mapping::unit_open(
+        &geo.cell_open,
+        [&geo.face_open[0], &geo.face_open[1], &geo.face_open[2]],
+    )
 }
 
 /// The simulation state and everything its step needs.
@@ -143,9 +156,13 @@ pub struct Simulation {
     accel: Vec<Vec3>,
     exited: Vec<bool>,
     old_pos: Vec<Vec3>,
-    cell_dep: Deposit,
-    face_dep: [Deposit; 3],
+    /// Deposition buffers: the face lattices 0–2 (5 quantities: the
+    /// forces stage's drag sums) and the cells (θp and θp per species).
+    dep: Deposit,
     valid: FaceValidity,
+    /// Lattices with open fraction 1 everywhere (see [`Mapper::unit_open`]),
+    /// updated with the geometry.
+    unit_open: [bool; 4],
     pub timers: Timers,
     pub balance: Balance,
     pub fills: Vec<FillReport>,
@@ -214,13 +231,14 @@ impl Simulation {
             accel: Vec::new(),
             exited: Vec::new(),
             old_pos: Vec::new(),
-            cell_dep: Deposit::new(nc, 1 + nsp),
-            face_dep: [
-                Deposit::new(grid.nfaces(0), 5),
-                Deposit::new(grid.nfaces(1), 5),
-                Deposit::new(grid.nfaces(2), 5),
-            ],
+            dep: Deposit::lattices(&[
+                (grid.nfaces(0), 5),
+                (grid.nfaces(1), 5),
+                (grid.nfaces(2), 5),
+                (nc, 1 + nsp),
+            ]),
             valid: FaceValidity { ends },
+            unit_open: unit_open(&geo),
             grid,
             geo,
             parcels,
@@ -274,7 +292,7 @@ impl Simulation {
     }
 
     pub fn mapper(&self) -> Mapper<'_> {
-        mapper(&self.grid, &self.geo, self.valid)
+        mapper(&self.grid, &self.geo, self.valid, self.unit_open)
     }
 
     /// Total solids mass of the parcels present [kg].
@@ -304,29 +322,40 @@ impl Simulation {
         let nsp = self.rho_species.len();
         let vol = self.grid.cell_volume();
         {
-            let mut cell_dep = std::mem::take(&mut self.cell_dep);
-            let m = mapper(&self.grid, &self.geo, self.valid);
+            // One pass: the three face lattices (θp, θp ū_s) and the cells
+            // (θp, θp per species), from one set of axis weights per parcel.
+            let m = mapper(&self.grid, &self.geo, self.valid, self.unit_open);
             let p = &self.parcels;
-            let mut outs: Vec<&mut [f64]> = Vec::with_capacity(1 + nsp);
-            let (tp, ts) = (&mut self.theta_p, &mut self.theta_p_species);
-            outs.push(tp.as_mut_slice());
-            for s in ts.iter_mut() {
-                outs.push(s.as_mut_slice());
+            let [t0, t1, t2] = &mut self.theta_pf;
+            let [u0, u1, u2] = &mut self.solids_vel;
+            let mut cell_out: [&mut [f64]; 16] = Default::default();
+            cell_out[0] = self.theta_p.as_mut_slice();
+            for (o, s) in cell_out[1..].iter_mut().zip(self.theta_p_species.iter_mut()) {
+                *o = s.as_mut_slice();
             }
-            cell_dep.run(
+            self.dep.run_multi(
                 p.len(),
-                |i| m.stencil(Lattice::Cell, p.pos[i]),
-                |i, v| {
+                [0, 1, 2, 3],
+                |i| m.stencils(p.pos[i]),
+                |i, k, _, v| {
                     let sv = p.solids_volume(i);
-                    v.iter_mut().for_each(|x| *x = 0.0);
-                    v[0] = sv;
-                    v[1 + p.species[i] as usize] = sv;
+                    if k < 3 {
+                        v[0] = sv;
+                        v[1] = sv * p.vel[i][k];
+                    } else {
+                        v.iter_mut().for_each(|x| *x = 0.0);
+                        v[0] = sv;
+                        v[1 + p.species[i] as usize] = sv;
+                    }
                     true
                 },
-                &mut outs,
+                [
+                    &mut [t0.as_mut_slice(), u0.as_mut_slice()],
+                    &mut [t1.as_mut_slice(), u1.as_mut_slice()],
+                    &mut [t2.as_mut_slice(), u2.as_mut_slice()],
+                    &mut cell_out[..1 + nsp],
+                ],
             );
-            drop(outs);
-            self.cell_dep = cell_dep;
         }
         let open = &self.geo.cell_open;
         let scale = |v: &mut Vec<f64>| {
@@ -339,22 +368,6 @@ impl Simulation {
             scale(s);
         }
         for a in 0..3 {
-            let mut dep = std::mem::take(&mut self.face_dep[a]);
-            let m = mapper(&self.grid, &self.geo, self.valid);
-            let p = &self.parcels;
-            let (tpf, usv) = (&mut self.theta_pf[a], &mut self.solids_vel[a]);
-            dep.run(
-                p.len(),
-                |i| m.stencil(Lattice::Face(a), p.pos[i]),
-                |i, v| {
-                    let sv = p.solids_volume(i);
-                    v[0] = sv;
-                    v[1] = sv * p.vel[i][a];
-                    true
-                },
-                &mut [tpf.as_mut_slice(), usv.as_mut_slice()],
-            );
-            self.face_dep[a] = dep;
             let fo = &self.geo.face_open[a];
             self.theta_pf[a]
                 .par_iter_mut()
@@ -548,7 +561,7 @@ impl Simulation {
         let hind = self.scene.drag.hindrance;
         let stress = self.scene.stress;
         {
-            let m = mapper(&self.grid, &self.geo, self.valid);
+            let m = mapper(&self.grid, &self.geo, self.valid, self.unit_open);
             let p = &self.parcels;
             let fl = self.fluid.as_ref();
             let rho_sp = &self.rho_species;
@@ -569,8 +582,9 @@ impl Simulation {
                     // gradient and the stress gradient.
                     if fl.is_some() || stress.is_some() {
                         let mut slip2 = 0.0;
+                        let sts = m.stencils(x);
                         for a in 0..3 {
-                            let st = m.stencil(Lattice::Face(a), x);
+                            let st = &sts[a];
                             if let Some(f) = fl {
                                 let (mut u, mut gpa) = (0.0, 0.0);
                                 for q in 0..8 {
@@ -590,7 +604,7 @@ impl Simulation {
                             }
                         }
                         if let Some(f) = fl {
-                            let tf = m.interpolate(Lattice::Cell, &f.theta_f, x);
+                            let tf = sts[3].gather(&f.theta_f);
                             dp = drag::drag_per_mass(hind, f.rho, f.mu, rho_p, r, slip2.sqrt(), tf);
                         }
                     }
@@ -607,46 +621,41 @@ impl Simulation {
         }
         if self.fluid.is_some() {
             let vol = self.grid.cell_volume();
+            // One pass over the parcels, the three face lattices.
+            let m = mapper(&self.grid, &self.geo, self.valid, self.unit_open);
+            let p = &self.parcels;
+            let (dpr, acc) = (&self.dprime, &self.accel);
+            let rho_sp = &self.rho_species;
+            let fl = self.fluid.as_mut().unwrap();
+            let gpf = &fl.grad_p;
+            let [b0, b1, b2] = &mut fl.beta;
+            let [s0, s1, s2] = &mut fl.src;
+            let [c0, c1, c2] = &mut fl.solids_coef;
+            let [f0, f1, f2] = &mut fl.solids_flux;
+            let [m0, m1, m2] = &mut fl.solids_mobility;
+            self.dep.run_multi(
+                p.len(),
+                [0, 1, 2],
+                |i| m.face_stencils(p.pos[i]),
+                |i, a, st, v| {
+                    let sv = p.solids_volume(i);
+                    let mass = sv * rho_sp[p.species[i] as usize];
+                    let gp = st.gather(&gpf[a]);
+                    let x = p.vel[i][a] + dt * acc[i][a];
+                    v[0] = mass * dpr[i] / vol;
+                    v[1] = (mass * dpr[i] * x + sv * gp) / vol;
+                    v[2] = sv * dt * dpr[i] / vol;
+                    v[3] = sv * (1.0 - dt * dpr[i]) * x / vol;
+                    v[4] = sv * (1.0 - dt * dpr[i]) * dt / (rho_sp[p.species[i] as usize] * vol);
+                    true
+                },
+                [
+                    &mut [b0, s0, c0, f0, m0].map(|v| v.as_mut_slice()),
+                    &mut [b1, s1, c1, f1, m1].map(|v| v.as_mut_slice()),
+                    &mut [b2, s2, c2, f2, m2].map(|v| v.as_mut_slice()),
+                ],
+            );
             for a in 0..3 {
-                let mut dep = std::mem::take(&mut self.face_dep[a]);
-                let m = mapper(&self.grid, &self.geo, self.valid);
-                let p = &self.parcels;
-                let (dpr, acc) = (&self.dprime, &self.accel);
-                let rho_sp = &self.rho_species;
-                let fl = self.fluid.as_mut().unwrap();
-                let gpf = &fl.grad_p[a];
-                let (beta, src) = (&mut fl.beta[a], &mut fl.src[a]);
-                let (coef, sflux) = (&mut fl.solids_coef[a], &mut fl.solids_flux[a]);
-                let smob = &mut fl.solids_mobility[a];
-                dep.run(
-                    p.len(),
-                    |i| m.stencil(Lattice::Face(a), p.pos[i]),
-                    |i, v| {
-                        let sv = p.solids_volume(i);
-                        let mass = sv * rho_sp[p.species[i] as usize];
-                        let st = m.stencil(Lattice::Face(a), p.pos[i]);
-                        let mut gp = 0.0;
-                        for q in 0..8 {
-                            gp += st.w[q] * gpf[st.idx[q]];
-                        }
-                        let x = p.vel[i][a] + dt * acc[i][a];
-                        v[0] = mass * dpr[i] / vol;
-                        v[1] = (mass * dpr[i] * x + sv * gp) / vol;
-                        v[2] = sv * dt * dpr[i] / vol;
-                        v[3] = sv * (1.0 - dt * dpr[i]) * x / vol;
-                        v[4] =
-                            sv * (1.0 - dt * dpr[i]) * dt / (rho_sp[p.species[i] as usize] * vol);
-                        true
-                    },
-                    &mut [
-                        beta.as_mut_slice(),
-                        src.as_mut_slice(),
-                        coef.as_mut_slice(),
-                        sflux.as_mut_slice(),
-                        smob.as_mut_slice(),
-                    ],
-                );
-                self.face_dep[a] = dep;
                 if self.grid.periodic[a] {
                     let fl = self.fluid.as_mut().unwrap();
                     sync_periodic_faces(&self.grid, a, &mut fl.beta[a]);
@@ -668,7 +677,7 @@ impl Simulation {
         self.exited.resize(n, false);
         let walls = self.scene.walls;
         {
-            let m = mapper(&self.grid, &self.geo, self.valid);
+            let m = mapper(&self.grid, &self.geo, self.valid, self.unit_open);
             let fl = self.fluid.as_ref();
             let geo = &self.geo;
             let (dpr, acc) = (&self.dprime, &self.accel);
@@ -689,8 +698,9 @@ impl Simulation {
                     let mut ac = acc[i];
                     if let Some(f) = fl {
                         let rho_p = rho_sp[species[i] as usize];
+                        let sts = m.face_stencils(*x);
                         for a in 0..3 {
-                            let st = m.stencil(Lattice::Face(a), *x);
+                            let st = &sts[a];
                             let (mut dg, mut u) = (0.0, 0.0);
                             for q in 0..8 {
                                 let k = st.idx[q];
@@ -833,6 +843,7 @@ impl Simulation {
         if !self.geo.update(&self.grid, self.time) {
             return;
         }
+        self.unit_open = unit_open(&self.geo);
         // Newly opened faces start with the fluid at rest.
         if let Some(f) = self.fluid.as_mut() {
             for a in 0..3 {
@@ -907,8 +918,8 @@ impl Simulation {
         let nsp = self.rho_species.len();
         // Cell arrays: θp, τ, mobility, per species θp; three face arrays per axis (θp, ū_s, ∇τ).
         let mut per_cell = 8 * (3 + nsp) + 3 * 3 * 8;
-        // Deposition buffers: (1 + nsp) cell quantities and 4 per face axis, CHUNKS copies.
-        per_cell += crate::particles::mapping::CHUNKS * 8 * ((1 + nsp) + 3 * 4);
+        // Deposition buffers: (1 + nsp) cell quantities and 5 per face axis, CHUNKS copies.
+        per_cell += crate::particles::mapping::CHUNKS * 8 * ((1 + nsp) + 3 * 5);
         if self.packing.is_some() {
             // θ*, θ̂, τ, residual, diagonal, five CG vectors, flag; six links (12 B each)
             // and one coefficient per face.
