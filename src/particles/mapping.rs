@@ -191,6 +191,14 @@ impl<'a> Mapper<'a> {
     #[inline(always)]
     fn corners<const L: usize>(&self, ax: &Axes) -> Stencil {
         let g = self.grid;
+        // A face lattice without unknowns (one cell across between walls):
+        // every weight is zero, as the general case would find.
+        if L < 3 && ax.face[L % 3].1 == [0.0, 0.0] {
+            return Stencil {
+                idx: [0; 8],
+                w: [0.0; 8],
+            };
+        }
         let mut ax_idx = [[0usize; 2]; 3];
         let mut ax_w = [[0.0f64; 2]; 3];
         let mut dims = g.n;
