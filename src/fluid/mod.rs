@@ -28,7 +28,7 @@ pub mod linalg;
 
 use crate::grid::Grid;
 use crate::scene::{Boundary, FluidSpec, Vec3, WallSlip};
-use linalg::{axpy, Reducer};
+use linalg::{pcg, PcgWork, Reducer, MIN_LEN};
 use rayon::prelude::*;
 
 /// Smallest fluid fraction used in the fluid operators [-].
@@ -104,10 +104,7 @@ pub struct Fluid {
     kf: [Vec<f64>; 3],
     rhs: Vec<f64>,
     pp: Vec<f64>,
-    r: Vec<f64>,
-    z: Vec<f64>,
-    q: Vec<f64>,
-    s: Vec<f64>,
+    pcg: PcgWork,
     diag: Vec<f64>,
     red: Reducer,
     /// Iterations and final relative residual of the last pressure solve.
@@ -180,10 +177,7 @@ impl Fluid {
             kf: faces(0.0),
             rhs: vec![0.0; nc],
             pp: vec![0.0; nc],
-            r: vec![0.0; nc],
-            z: vec![0.0; nc],
-            q: vec![0.0; nc],
-            s: vec![0.0; nc],
+            pcg: PcgWork::new(nc),
             diag: vec![0.0; nc],
             red: Reducer::default(),
             last_iterations: 0,
@@ -664,7 +658,7 @@ impl Fluid {
     fn apply_operator(&self, grid: &Grid, x: &[f64], y: &mut [f64]) {
         let kf = &self.kf;
         let bc = self.bc;
-        y.par_iter_mut().enumerate().for_each(|(c, yc)| {
+        y.par_iter_mut().with_min_len(MIN_LEN).enumerate().for_each(|(c, yc)| {
             let ijk = grid.cell_ijk(c);
             let xc = x[c];
             let mut acc = 0.0;
@@ -767,93 +761,52 @@ impl Fluid {
             diag
         };
         self.diag = ones_like;
-        let bnorm = self.red.dot(&self.rhs, &self.rhs).sqrt();
-        self.pp.iter_mut().for_each(|v| *v = 0.0);
-        self.last_iterations = 0;
-        self.last_residual = 0.0;
-        if bnorm == 0.0 || !bnorm.is_finite() {
-            if !bnorm.is_finite() {
-                return Err(FluidError::NonFinite {
-                    what: "pressure right-hand side",
-                    index: 0,
-                });
-            }
-            return Ok(());
-        }
-        let mut r = std::mem::take(&mut self.r);
-        let mut z = std::mem::take(&mut self.z);
-        let mut q = std::mem::take(&mut self.q);
-        let mut s = std::mem::take(&mut self.s);
         let mut x = std::mem::take(&mut self.pp);
-        r.copy_from_slice(&self.rhs);
-        z.par_iter_mut()
-            .zip(r.par_iter())
-            .zip(self.diag.par_iter())
-            .for_each(|((z, r), d)| *z = r / d);
-        s.copy_from_slice(&z);
-        let mut rz = self.red.dot(&r, &z);
-        let mut result = Err(FluidError::PressureNotConverged {
-            iterations: max_iter,
-            residual: 1.0,
-            tolerance: tol,
-        });
-        for it in 1..=max_iter {
-            self.apply_operator(grid, &s, &mut q);
-            let sq = self.red.dot(&s, &q);
-            if sq <= 0.0 {
-                let res = self.red.dot(&r, &r).sqrt() / bnorm;
-                result = if res <= tol.sqrt() {
-                    Ok(())
-                } else {
-                    Err(FluidError::PressureNotConverged {
-                        iterations: it,
-                        residual: res,
-                        tolerance: tol,
-                    })
-                };
-                self.last_iterations = it;
-                self.last_residual = res;
-                break;
-            }
-            let alpha = rz / sq;
-            axpy(alpha, &s, &mut x);
-            axpy(-alpha, &q, &mut r);
-            let res = self.red.dot(&r, &r).sqrt() / bnorm;
-            self.last_iterations = it;
-            self.last_residual = res;
-            if res <= tol {
-                result = Ok(());
-                break;
-            }
-            if it == max_iter {
-                result = Err(FluidError::PressureNotConverged {
-                    iterations: it,
-                    residual: res,
-                    tolerance: tol,
-                });
-                break;
-            }
-            z.par_iter_mut()
-                .zip(r.par_iter())
-                .zip(self.diag.par_iter())
-                .for_each(|((z, r), d)| *z = r / d);
-            let rz_new = self.red.dot(&r, &z);
-            let beta = rz_new / rz;
-            rz = rz_new;
-            s.par_iter_mut()
-                .zip(z.par_iter())
-                .for_each(|(s, z)| *s = z + beta * *s);
+        let mut work = std::mem::take(&mut self.pcg);
+        let diag = &self.diag;
+        let this = &*self;
+        let out = pcg(
+            |s, q| this.apply_operator(grid, s, q),
+            |r, z| {
+                z.par_iter_mut()
+                    .with_min_len(MIN_LEN)
+                    .zip(r.par_iter())
+                    .zip(diag.par_iter())
+                    .for_each(|((z, r), d)| *z = r / d)
+            },
+            &self.rhs,
+            &mut x,
+            &mut work,
+            tol,
+            max_iter,
+        );
+        self.last_iterations = out.iterations;
+        self.last_residual = out.residual;
+        if !out.bnorm.is_finite() {
+            self.pp = x;
+            self.pcg = work;
+            return Err(FluidError::NonFinite {
+                what: "pressure right-hand side",
+                index: 0,
+            });
         }
-        if !dirichlet {
-            let m = self.red.sum(&x) / grid.ncells() as f64;
+        // A breakdown (sᵀLs ≤ 0) at round-off is accepted within √tol.
+        let ok = out.converged || out.breakdown && out.residual <= tol.sqrt();
+        if !dirichlet && out.bnorm > 0.0 {
+            let m = work.red.sum(&x) / grid.ncells() as f64;
             x.iter_mut().for_each(|v| *v -= m);
         }
-        self.r = r;
-        self.z = z;
-        self.q = q;
-        self.s = s;
         self.pp = x;
-        result
+        self.pcg = work;
+        if ok {
+            Ok(())
+        } else {
+            Err(FluidError::PressureNotConverged {
+                iterations: out.iterations,
+                residual: out.residual,
+                tolerance: tol,
+            })
+        }
     }
 
     /// Largest |u_a| / h_a over all faces [1/s].

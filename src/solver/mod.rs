@@ -921,9 +921,9 @@ impl Simulation {
         // Deposition buffers: (1 + nsp) cell quantities and 5 per face axis, CHUNKS copies.
         per_cell += crate::particles::mapping::CHUNKS * 8 * ((1 + nsp) + 3 * 5);
         if self.packing.is_some() {
-            // θ*, θ̂, τ, residual, diagonal, five CG vectors, flag; six links (12 B each)
-            // and one coefficient per face.
-            per_cell += 8 * 10 + 1 + 6 * 12 + 3 * 8;
+            // θ*, θ̂, τ, residual, diagonal, preconditioner, five CG vectors, flag;
+            // six links (12 B each) and one coefficient per face.
+            per_cell += 8 * 11 + 1 + 6 * 12 + 3 * 8;
         }
         if self.fluid.is_some() {
             // Cells: p, θf, rhs, p', r, z, q, s, diag; faces: u, θf, θf°, β, src,

@@ -35,7 +35,7 @@
 //! convergence on the full nonlinear stress and started from the predicted
 //! fraction, so that the parcel velocity enters and the stiff mode is damped.
 
-use crate::fluid::linalg::{axpy, Reducer};
+use crate::fluid::linalg::{pcg, PcgWork, MIN_LEN};
 use crate::grid::Grid;
 use crate::models::harris_crighton;
 use crate::scene::StressSpec;
@@ -84,12 +84,10 @@ pub struct Packing {
     active: Vec<bool>,
     res: Vec<f64>,
     diag: Vec<f64>,
+    /// 1 / (diag + Σ w): the Jacobi preconditioner of the CG.
+    inv_pre: Vec<f64>,
     x: Vec<f64>,
-    r: Vec<f64>,
-    z: Vec<f64>,
-    s: Vec<f64>,
-    q: Vec<f64>,
-    red: Reducer,
+    pcg: PcgWork,
     /// Newton and total CG iterations of the last solve, and its largest residual.
     pub last_newton: usize,
     pub last_cg: usize,
@@ -156,12 +154,9 @@ impl Packing {
             active: vec![false; nc],
             res: vec![0.0; nc],
             diag: vec![0.0; nc],
+            inv_pre: vec![0.0; nc],
             x: vec![0.0; nc],
-            r: vec![0.0; nc],
-            z: vec![0.0; nc],
-            s: vec![0.0; nc],
-            q: vec![0.0; nc],
-            red: Reducer::default(),
+            pcg: PcgWork::new(nc),
             last_newton: 0,
             last_cg: 0,
             last_residual: 0.0,
@@ -321,7 +316,7 @@ impl Packing {
         x: &[f64],
         y: &mut [f64],
     ) {
-        y.par_iter_mut().enumerate().for_each(|(c, yc)| {
+        y.par_iter_mut().with_min_len(MIN_LEN).enumerate().for_each(|(c, yc)| {
             if !active[c] {
                 *yc = 0.0;
                 return;
@@ -336,63 +331,36 @@ impl Packing {
         });
     }
 
-    /// Jacobi-PCG for (diag + L) x = −res; returns the iterations.
+    /// Jacobi-PCG for (diag + L) x = −res; returns the iterations. `res`
+    /// is negated in place to serve as the right-hand side (the next Newton
+    /// iteration computes it afresh).
     fn cg(&mut self) -> usize {
         let (links, w, diag, active) = (&self.links, &self.w, &self.diag, &self.active);
-        // Preconditioner: the operator's diagonal.
-        let pre = |c: usize| -> f64 {
+        // Preconditioner: the inverse of the operator's diagonal.
+        self.inv_pre.par_iter_mut().with_min_len(MIN_LEN).enumerate().for_each(|(c, p)| {
             let mut d = diag[c];
             for l in links[c].iter().flatten() {
                 d += w[l.face as usize];
             }
-            if d > 0.0 {
-                1.0 / d
-            } else {
-                0.0
-            }
-        };
-        self.x.iter_mut().for_each(|v| *v = 0.0);
-        let (r, res) = (&mut self.r, &self.res);
-        r.par_iter_mut()
-            .zip(res.par_iter())
-            .for_each(|(r, f)| *r = -f);
-        let bnorm = self.red.dot(&self.r, &self.r).sqrt();
-        if bnorm == 0.0 {
-            return 0;
-        }
-        let (z, r) = (&mut self.z, &self.r);
-        z.par_iter_mut()
-            .enumerate()
-            .for_each(|(c, z)| *z = r[c] * pre(c));
-        self.s.copy_from_slice(&self.z);
-        let mut rz = self.red.dot(&self.r, &self.z);
-        let mut it = 0;
-        while it < CG_MAX_ITERATIONS {
-            it += 1;
-            Self::apply(links, w, diag, active, &self.s, &mut self.q);
-            let sq = self.red.dot(&self.s, &self.q);
-            if sq <= 0.0 {
-                break;
-            }
-            let alpha = rz / sq;
-            axpy(alpha, &self.s, &mut self.x);
-            axpy(-alpha, &self.q, &mut self.r);
-            if self.red.dot(&self.r, &self.r).sqrt() <= CG_TOLERANCE * bnorm {
-                break;
-            }
-            let (z, r) = (&mut self.z, &self.r);
-            z.par_iter_mut()
-                .enumerate()
-                .for_each(|(c, z)| *z = r[c] * pre(c));
-            let rz_new = self.red.dot(&self.r, &self.z);
-            let beta = rz_new / rz;
-            rz = rz_new;
-            let (s, z) = (&mut self.s, &self.z);
-            s.par_iter_mut()
-                .zip(z.par_iter())
-                .for_each(|(s, z)| *s = z + beta * *s);
-        }
-        it
+            *p = if d > 0.0 { 1.0 / d } else { 0.0 };
+        });
+        self.res.par_iter_mut().with_min_len(MIN_LEN).for_each(|f| *f = -*f);
+        let inv = &self.inv_pre;
+        let out = pcg(
+            |s, q| Self::apply(links, w, diag, active, s, q),
+            |r, z| {
+                z.par_iter_mut()
+                    .with_min_len(MIN_LEN)
+                    .enumerate()
+                    .for_each(|(c, z)| *z = r[c] * inv[c])
+            },
+            &self.res,
+            &mut self.x,
+            &mut self.pcg,
+            CG_TOLERANCE,
+            CG_MAX_ITERATIONS,
+        );
+        out.iterations
     }
 }
 
