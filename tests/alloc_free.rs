@@ -4,7 +4,8 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use cpfd::case::parse_case;
+mod common;
+
 use cpfd::solver::Simulation;
 
 struct Counting;
@@ -28,14 +29,8 @@ unsafe impl GlobalAlloc for Counting {
 static A: Counting = Counting;
 
 fn allocations_per_step(case: &str, threads: usize) -> usize {
-    let path = format!("{}/cases/{case}.toml", env!("CARGO_MANIFEST_DIR"));
-    let text = std::fs::read_to_string(&path).unwrap();
-    let scene = parse_case(&text, &path).unwrap();
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .unwrap();
-    pool.install(|| {
+    let scene = common::case_scene(case);
+    common::pool(threads).install(|| {
         let mut sim = Simulation::new(&scene).unwrap();
         for _ in 0..3 {
             sim.step().unwrap();

@@ -2,26 +2,21 @@
 //! (issue 8: every optimisation keeps this). Deposits run in a fixed number
 //! of chunks summed in order, reductions over fixed blocks.
 
-use cpfd::case::parse_case;
+mod common;
+
 use cpfd::solver::Simulation;
 
 /// Every parcel's position, velocity and id, the cell fields and the fluid
 /// pressure after `steps` steps of `case` on a pool of `threads` threads.
 /// `packed`: the fills at θp 0.58, so that the implicit stress solve works.
 fn run(case: &str, steps: usize, threads: usize, packed: bool) -> (Vec<u64>, Vec<u64>) {
-    let path = format!("{}/cases/{case}.toml", env!("CARGO_MANIFEST_DIR"));
-    let text = std::fs::read_to_string(&path).unwrap();
-    let mut scene = parse_case(&text, &path).unwrap();
+    let mut scene = common::case_scene(case);
     if packed {
         for f in scene.fills.iter_mut() {
             f.volume_fraction = 0.58;
         }
     }
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .unwrap();
-    pool.install(|| {
+    common::pool(threads).install(|| {
         let mut sim = Simulation::new(&scene).unwrap();
         for _ in 0..steps {
             sim.step().unwrap();

@@ -127,3 +127,18 @@ pub fn column_fill(lx: f64, top: f64, theta: f64, placement: Placement, ppc: f64
         tag: 0,
     }
 }
+
+/// The scene of `cases/<name>.toml`.
+pub fn case_scene(name: &str) -> Scene {
+    let path = format!("{}/cases/{name}.toml", env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(&path).unwrap();
+    cpfd::case::parse_case(&text, &path).unwrap()
+}
+
+/// A rayon pool of `threads` threads.
+pub fn pool(threads: usize) -> rayon::ThreadPool {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap()
+}
