@@ -92,7 +92,12 @@ fn pressure(c: &mut Criterion) {
     g.throughput(Throughput::Elements(cells));
     g.bench_function("pcg", |b| {
         b.iter(|| {
-            p.install(|| black_box(fl.bench_pressure_solve(&grid, tol, maxit).expect("converges")))
+            p.install(|| {
+                black_box(
+                    fl.bench_pressure_solve(&grid, tol, maxit)
+                        .expect("converges"),
+                )
+            })
         })
     });
     g.finish();

@@ -50,8 +50,15 @@ fn steps_allocate_nothing() {
     let before = ALLOCS.load(Ordering::SeqCst);
     std::hint::black_box(Vec::<u8>::with_capacity(16));
     assert!(ALLOCS.load(Ordering::SeqCst) > before);
-    for (case, threads) in [("settling_mono", 1), ("ci_settling_davis", 1), ("settling_mono", 2)] {
+    for (case, threads) in [
+        ("settling_mono", 1),
+        ("ci_settling_davis", 1),
+        ("settling_mono", 2),
+    ] {
         let n = allocations_per_step(case, threads);
-        assert_eq!(n, 0, "{case} on {threads} threads: {n} allocations per step");
+        assert_eq!(
+            n, 0,
+            "{case} on {threads} threads: {n} allocations per step"
+        );
     }
 }

@@ -27,7 +27,12 @@ fn run(case: &str, steps: usize, threads: usize, packed: bool) -> (Vec<u64>, Vec
             parcels.push(p.id[i]);
             parcels.extend(p.pos[i].iter().chain(&p.vel[i]).map(|v| v.to_bits()));
         }
-        let mut grid: Vec<u64> = sim.theta_p.iter().chain(&sim.tau).map(|v| v.to_bits()).collect();
+        let mut grid: Vec<u64> = sim
+            .theta_p
+            .iter()
+            .chain(&sim.tau)
+            .map(|v| v.to_bits())
+            .collect();
         if let Some(f) = &sim.fluid {
             grid.extend(f.p.iter().chain(f.u.iter().flatten()).map(|v| v.to_bits()));
         }
@@ -44,8 +49,14 @@ fn same_bits(case: &str, steps: usize, packed: bool) {
     let one = run(case, steps, 1, packed);
     let two = run(case, steps, 2, packed);
     assert!(!one.0.is_empty());
-    assert!(one.0 == two.0, "{case}: parcel state differs between 1 and 2 threads");
-    assert!(one.1 == two.1, "{case}: grid state differs between 1 and 2 threads");
+    assert!(
+        one.0 == two.0,
+        "{case}: parcel state differs between 1 and 2 threads"
+    );
+    assert!(
+        one.1 == two.1,
+        "{case}: grid state differs between 1 and 2 threads"
+    );
 }
 
 /// 2048 parcels placed at random in 4 × 4 × 20 cells: every lattice in 3-D.

@@ -100,7 +100,9 @@ where
     A: FnMut(&[f64], &mut [f64]),
     P: FnMut(&[f64], &mut [f64]),
 {
-    x.par_iter_mut().with_min_len(MIN_LEN).for_each(|v| *v = 0.0);
+    x.par_iter_mut()
+        .with_min_len(MIN_LEN)
+        .for_each(|v| *v = 0.0);
     let bnorm = w.red.dot(b, b).sqrt();
     let mut out = PcgOutcome {
         iterations: 0,
@@ -184,7 +186,15 @@ mod tests {
             assert!((a - e).abs() < 1e-10, "{a} vs {e}");
         }
         // b = 0: nothing to do, x = 0.
-        let out = pcg(apply, |_: &[f64], _: &mut [f64]| {}, &vec![0.0; n], &mut x, &mut w, 1e-12, 5);
+        let out = pcg(
+            apply,
+            |_: &[f64], _: &mut [f64]| {},
+            &vec![0.0; n],
+            &mut x,
+            &mut w,
+            1e-12,
+            5,
+        );
         assert_eq!(out.iterations, 0);
         assert!(out.converged && x.iter().all(|v| *v == 0.0));
     }

@@ -654,50 +654,60 @@ impl Fluid {
         Ok(())
     }
 
-    /// y = L x, L the pressure-correction operator Σ K (x_c − x_nb).
+    /// y = L x, L the pressure-correction operator Σ K (x_c − x_nb). Runs
+    /// over rows of cells along x, so that a cell's (i, j, k) costs no
+    /// integer division (the CG's hot loop).
     fn apply_operator(&self, grid: &Grid, x: &[f64], y: &mut [f64]) {
         let kf = &self.kf;
         let bc = self.bc;
-        y.par_iter_mut().with_min_len(MIN_LEN).enumerate().for_each(|(c, yc)| {
-            let ijk = grid.cell_ijk(c);
-            let xc = x[c];
-            let mut acc = 0.0;
-            for a in 0..3 {
-                let n = grid.n[a];
-                let periodic = matches!(bc[a][0], Boundary::Periodic);
-                let mut hi = ijk;
-                hi[a] += 1;
-                let f_lo = grid.face(a, ijk[0], ijk[1], ijk[2]);
-                let f_hi = grid.face(a, hi[0], hi[1], hi[2]);
-                // Low face.
-                if ijk[a] > 0 {
-                    let mut t = ijk;
-                    t[a] -= 1;
-                    acc += kf[a][f_lo] * (xc - x[grid.cell(t[0], t[1], t[2])]);
-                } else if periodic {
-                    let mut t = ijk;
-                    t[a] = n - 1;
-                    acc += kf[a][f_lo] * (xc - x[grid.cell(t[0], t[1], t[2])]);
-                } else if matches!(bc[a][0], Boundary::PressureOutlet { .. }) {
-                    acc += kf[a][f_lo] * xc;
+        let (nx, ny) = (grid.n[0], grid.n[1]);
+        y.par_chunks_mut(nx)
+            .with_min_len((MIN_LEN / nx).max(1))
+            .enumerate()
+            .for_each(|(row, yr)| {
+                let (j, k) = (row % ny, row / ny);
+                for (i, yc) in yr.iter_mut().enumerate() {
+                    let c = row * nx + i;
+                    let ijk = [i, j, k];
+                    let xc = x[c];
+                    let mut acc = 0.0;
+                    for a in 0..3 {
+                        let n = grid.n[a];
+                        let periodic = matches!(bc[a][0], Boundary::Periodic);
+                        let mut hi = ijk;
+                        hi[a] += 1;
+                        let f_lo = grid.face(a, ijk[0], ijk[1], ijk[2]);
+                        let f_hi = grid.face(a, hi[0], hi[1], hi[2]);
+                        // Low face.
+                        if ijk[a] > 0 {
+                            let mut t = ijk;
+                            t[a] -= 1;
+                            acc += kf[a][f_lo] * (xc - x[grid.cell(t[0], t[1], t[2])]);
+                        } else if periodic {
+                            let mut t = ijk;
+                            t[a] = n - 1;
+                            acc += kf[a][f_lo] * (xc - x[grid.cell(t[0], t[1], t[2])]);
+                        } else if matches!(bc[a][0], Boundary::PressureOutlet { .. }) {
+                            acc += kf[a][f_lo] * xc;
+                        }
+                        // High face.
+                        if ijk[a] + 1 < n {
+                            let mut t = ijk;
+                            t[a] += 1;
+                            acc += kf[a][f_hi] * (xc - x[grid.cell(t[0], t[1], t[2])]);
+                        } else if periodic {
+                            let mut t = ijk;
+                            t[a] = 0;
+                            // Face n is the alias of face 0 on a periodic axis.
+                            let f0 = grid.face(a, t[0], t[1], t[2]);
+                            acc += kf[a][f0] * (xc - x[grid.cell(t[0], t[1], t[2])]);
+                        } else if matches!(bc[a][1], Boundary::PressureOutlet { .. }) {
+                            acc += kf[a][f_hi] * xc;
+                        }
+                    }
+                    *yc = acc;
                 }
-                // High face.
-                if ijk[a] + 1 < n {
-                    let mut t = ijk;
-                    t[a] += 1;
-                    acc += kf[a][f_hi] * (xc - x[grid.cell(t[0], t[1], t[2])]);
-                } else if periodic {
-                    let mut t = ijk;
-                    t[a] = 0;
-                    // Face n is the alias of face 0 on a periodic axis.
-                    let f0 = grid.face(a, t[0], t[1], t[2]);
-                    acc += kf[a][f0] * (xc - x[grid.cell(t[0], t[1], t[2])]);
-                } else if matches!(bc[a][1], Boundary::PressureOutlet { .. }) {
-                    acc += kf[a][f_hi] * xc;
-                }
-            }
-            *yc = acc;
-        });
+            });
     }
 
     /// One pressure-correction solve on the current coefficients and

@@ -371,7 +371,11 @@ impl Deposit {
         for k in 0..K {
             assert!(nqs[k] <= segs[k].nq, "deposit has too few buffers");
             for o in out[k].iter() {
-                assert_eq!(o.len(), segs[k].len, "output length differs from the lattice");
+                assert_eq!(
+                    o.len(),
+                    segs[k].len,
+                    "output length differs from the lattice"
+                );
             }
         }
         let chunk = n.div_ceil(CHUNKS).max(1);

@@ -330,7 +330,10 @@ impl Simulation {
             let [u0, u1, u2] = &mut self.solids_vel;
             let mut cell_out: [&mut [f64]; 16] = Default::default();
             cell_out[0] = self.theta_p.as_mut_slice();
-            for (o, s) in cell_out[1..].iter_mut().zip(self.theta_p_species.iter_mut()) {
+            for (o, s) in cell_out[1..]
+                .iter_mut()
+                .zip(self.theta_p_species.iter_mut())
+            {
                 *o = s.as_mut_slice();
             }
             self.dep.run_multi(

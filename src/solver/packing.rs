@@ -316,19 +316,22 @@ impl Packing {
         x: &[f64],
         y: &mut [f64],
     ) {
-        y.par_iter_mut().with_min_len(MIN_LEN).enumerate().for_each(|(c, yc)| {
-            if !active[c] {
-                *yc = 0.0;
-                return;
-            }
-            let mut acc = diag[c] * x[c];
-            for l in links[c].iter().flatten() {
-                let nb = l.cell as usize;
-                let xn = if active[nb] { x[nb] } else { 0.0 };
-                acc += w[l.face as usize] * (x[c] - xn);
-            }
-            *yc = acc;
-        });
+        y.par_iter_mut()
+            .with_min_len(MIN_LEN)
+            .enumerate()
+            .for_each(|(c, yc)| {
+                if !active[c] {
+                    *yc = 0.0;
+                    return;
+                }
+                let mut acc = diag[c] * x[c];
+                for l in links[c].iter().flatten() {
+                    let nb = l.cell as usize;
+                    let xn = if active[nb] { x[nb] } else { 0.0 };
+                    acc += w[l.face as usize] * (x[c] - xn);
+                }
+                *yc = acc;
+            });
     }
 
     /// Jacobi-PCG for (diag + L) x = −res; returns the iterations. `res`
@@ -337,14 +340,21 @@ impl Packing {
     fn cg(&mut self) -> usize {
         let (links, w, diag, active) = (&self.links, &self.w, &self.diag, &self.active);
         // Preconditioner: the inverse of the operator's diagonal.
-        self.inv_pre.par_iter_mut().with_min_len(MIN_LEN).enumerate().for_each(|(c, p)| {
-            let mut d = diag[c];
-            for l in links[c].iter().flatten() {
-                d += w[l.face as usize];
-            }
-            *p = if d > 0.0 { 1.0 / d } else { 0.0 };
-        });
-        self.res.par_iter_mut().with_min_len(MIN_LEN).for_each(|f| *f = -*f);
+        self.inv_pre
+            .par_iter_mut()
+            .with_min_len(MIN_LEN)
+            .enumerate()
+            .for_each(|(c, p)| {
+                let mut d = diag[c];
+                for l in links[c].iter().flatten() {
+                    d += w[l.face as usize];
+                }
+                *p = if d > 0.0 { 1.0 / d } else { 0.0 };
+            });
+        self.res
+            .par_iter_mut()
+            .with_min_len(MIN_LEN)
+            .for_each(|f| *f = -*f);
         let inv = &self.inv_pre;
         let out = pcg(
             |s, q| Self::apply(links, w, diag, active, s, q),
