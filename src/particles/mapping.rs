@@ -48,6 +48,8 @@ pub struct Mapper<'a> {
     /// Open fraction 1 on every node of the face lattices 0–2 and the cells
     /// (index 3), from [`unit_open`]; [`Mapper::new`] fills it in.
     pub unit_open: [bool; 4],
+    /// 1 / h per axis (a product instead of a division per parcel and axis).
+    pub inv_h: Vec3,
 }
 
 /// `s.floor()` as an integer and the fraction `s − floor(s)`, without the
@@ -115,7 +117,7 @@ struct Axes {
 impl<'a> Mapper<'a> {
     /// The mapper of a grid and its open fractions; notes which lattices
     /// are open everywhere (no solid), where the stencil skips the open
-    /// fractions (a product with 1.0: the same bits).
+    /// fractions and the renormalisation.
     pub fn new(
         grid: &'a Grid,
         valid: FaceValidity,
@@ -128,6 +130,7 @@ impl<'a> Mapper<'a> {
             cell_open,
             face_open,
             unit_open: unit_open(cell_open, face_open),
+            inv_h: grid.h.map(|h| 1.0 / h),
         }
     }
 
@@ -178,7 +181,7 @@ impl<'a> Mapper<'a> {
             centred: [([0; 2], [0.0; 2]); 3],
         };
         for a in 0..3 {
-            let s = (x[a] - g.origin[a]) / g.h[a];
+            let s = (x[a] - g.origin[a]) * self.inv_h[a];
             let (n, per, ends) = (g.n[a], g.periodic[a], self.valid.ends[a]);
             ax.face[a] = axis_weights(s - 0.0, n, false, per, ends);
             ax.centred[a] = axis_weights(s - 0.5, n, true, per, ends);
@@ -230,12 +233,14 @@ impl<'a> Mapper<'a> {
         let plane = dims[0] * dims[1];
         let mut sum = 0.0;
         if self.unit_open[L] {
+            // Open everywhere: the weights are a product of 1-D pairs that
+            // each sum to 1 (folded ones too), so Σ w = 1 to round-off and
+            // no renormalisation is needed.
             for q in 0..8 {
-                let w = wxy[q & 3] * ax_w[2][q >> 2];
+                st.w[q] = wxy[q & 3] * ax_w[2][q >> 2];
                 st.idx[q] = ixy[q & 3] + plane * ax_idx[2][q >> 2];
-                st.w[q] = w;
-                sum += w;
             }
+            return st;
         } else {
             for q in 0..8 {
                 let id = ixy[q & 3] + plane * ax_idx[2][q >> 2];

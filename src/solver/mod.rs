@@ -114,6 +114,7 @@ fn mapper<'a>(
         cell_open: &geo.cell_open,
         face_open: [&geo.face_open[0], &geo.face_open[1], &geo.face_open[2]],
         unit_open,
+        inv_h: grid.h.map(|h| 1.0 / h),
     }
 }
 
