@@ -442,7 +442,8 @@ def main():
         setup = s["wall_time"] - sum(s["stage_seconds"].values())
         rss = tm.get("rss")
         pts.append((p, rss, per_step))
-        big = (p, s) if big is None or p > big[0] else big
+        if big is None or p > big[0]:
+            big, big_name = (p, s), n
         srows.append([n, fmt(p), fmt(chk.get("cells")), fmt(s["steps"]), fmt(setup),
                       fmt(per_step), fmt(1e9 * per_step / p), f"{rss / 2**20:.0f}" if rss else "–",
                       f"{rss / p:.0f}" if rss else "–",
@@ -467,8 +468,12 @@ def main():
         p, s = big
         st = s["stage_seconds"]
         w("")
-        w(f"Largest run ({fmt(p)} parcels, arrays far larger than the cache): the stages "
-          "per parcel-step and, for the streaming kernels, the bandwidth that implies:")
+        chk = check_info(os.path.join(sdir, f"check-{big_name}.txt"))
+        l3 = re.search(r"L3 cache ([^;]*)", m.get("caches", ""))
+        arrays = f"{p * chk['est_pp'] / 2**20:.0f} MiB of parcel arrays" if chk.get("est_pp") else "parcel arrays"
+        w(f"Largest run ({fmt(p)} parcels, {arrays}; last-level cache "
+          f"{l3.group(1).strip() if l3 else '?'}): the stages per parcel-step and the "
+          "bandwidth the streamed bytes imply:")
         w("")
         rows = []
         for k, key in (("mapping", "deposit"), ("forces", "forces"), ("push", "push")):
