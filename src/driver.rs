@@ -66,13 +66,12 @@ pub struct Summary {
 /// Progress callback: simulated time, end time, steps.
 pub type Progress<'a> = &'a mut (dyn FnMut(&Simulation) + Send);
 
-/// Reusable buffers for building output frames.
+/// Reusable buffers for building output frames (the parcels' own arrays are
+/// written in place; only their density is computed per parcel).
 #[derive(Default)]
 struct FrameBuffers {
     u_cell: Vec<[f64; 3]>,
     density: Vec<f64>,
-    species: Vec<u32>,
-    vel: Vec<f64>,
     no_fluid_p: Vec<f64>,
     no_fluid_theta_f: Vec<f64>,
 }
@@ -85,6 +84,10 @@ fn write_frame(
     series: &mut Option<Series>,
     h5: &mut Option<ResultsFile>,
 ) -> Result<(), IoError> {
+    if series.is_none() && h5.is_none() {
+        // No VTU and no HDF5 output: no frame to build.
+        return Ok(());
+    }
     let g = &sim.grid;
     let nc = g.ncells();
     buf.u_cell.resize(nc, [0.0; 3]);
@@ -110,11 +113,6 @@ fn write_frame(
             .iter()
             .map(|&s| sim.scene.species[s as usize].density),
     );
-    buf.vel.clear();
-    buf.vel
-        .extend(pr.vel.iter().flat_map(|v| v.iter().copied()));
-    buf.species.clear();
-    buf.species.extend_from_slice(&pr.species);
     let u_flat: &[f64] = buf.u_cell.as_flattened();
     let species_names: Vec<String> = sim
         .scene
@@ -185,7 +183,7 @@ fn write_frame(
                 name: "velocity",
                 unit: "m/s",
                 components: 3,
-                data: FieldData::F64(&buf.vel),
+                data: FieldData::F64(pr.vel.as_flattened()),
             },
             Field {
                 name: "diameter",
@@ -203,7 +201,7 @@ fn write_frame(
                 name: "species",
                 unit: "-",
                 components: 1,
-                data: FieldData::U32(&buf.species),
+                data: FieldData::U32(&pr.species),
             },
             Field {
                 name: "particles_per_parcel",
@@ -297,8 +295,9 @@ fn run_in_pool(
     let mut values = Vec::with_capacity(cols.len());
     let mut frames = 0usize;
     let t_out = Instant::now();
+    let writes_frames = series.is_some() || h5.is_some();
     write_frame(&sim, &mut buf, out, frames, &mut series, &mut h5)?;
-    frames += 1;
+    frames += usize::from(writes_frames);
     sim.sample_monitors(&mut values);
     csv.append_row(sim.time, &values)?;
     sim.timers.output += t_out.elapsed().as_secs_f64();
@@ -345,7 +344,7 @@ fn run_in_pool(
         };
         if frame_due {
             write_frame(&sim, &mut buf, out, frames, &mut series, &mut h5)?;
-            frames += 1;
+            frames += usize::from(writes_frames);
         }
         sim.timers.output += t0.elapsed().as_secs_f64();
         progress(&sim);
