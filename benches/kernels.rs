@@ -1,7 +1,8 @@
 //! Kernel benchmarks of issue 8 (criterion):
 //!
 //! * `deposit`: parcel → grid mapping (θp per species, face θp and mean
-//!   solids velocity), `Simulation::map_to_grid`;
+//!   solids velocity), `Simulation::map_to_grid`; `deposit_shuffled` the
+//!   same with the parcels in a random order instead of the fills' cell order;
 //! * `forces`: grid → parcel interpolation (fluid velocity, ∇p, ∇τ, θf),
 //!   drag, and the deposit of the fluid's implicit-drag sums;
 //! * `push`: interpolation of the new fluid velocity and ∇p, the implicit
@@ -54,6 +55,30 @@ fn settling_sim() -> Simulation {
     sim
 }
 
+/// Permutes every per-parcel array by one random permutation (Fisher–Yates
+/// driven by a 64-bit LCG).
+fn shuffle(p: &mut cpfd::particles::Parcels, seed: u64) {
+    let n = p.len();
+    let mut perm: Vec<usize> = (0..n).collect();
+    let mut x = seed;
+    for i in (1..n).rev() {
+        x = x
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        perm.swap(i, (x >> 33) as usize % (i + 1));
+    }
+    fn apply<T: Copy>(v: &mut Vec<T>, perm: &[usize]) {
+        *v = perm.iter().map(|&i| v[i]).collect();
+    }
+    apply(&mut p.pos, &perm);
+    apply(&mut p.vel, &perm);
+    apply(&mut p.diameter, &perm);
+    apply(&mut p.np, &perm);
+    apply(&mut p.species, &perm);
+    apply(&mut p.id, &perm);
+    apply(&mut p.tag, &perm);
+}
+
 fn particle_kernels(c: &mut Criterion) {
     let p = pool();
     let mut sim = p.install(settling_sim);
@@ -61,6 +86,15 @@ fn particle_kernels(c: &mut Criterion) {
     let mut g = c.benchmark_group(format!("particles_{}t", p.current_num_threads()));
     g.throughput(Throughput::Elements(n));
     g.bench_function("deposit", |b| b.iter(|| p.install(|| sim.map_to_grid())));
+    // The same parcels in a random order: what sorting by cell is worth
+    // where a flow mixes them (the fills create them in cell order).
+    let ordered = sim.parcels.clone();
+    shuffle(&mut sim.parcels, 0x5eed);
+    g.bench_function("deposit_shuffled", |b| {
+        b.iter(|| p.install(|| sim.map_to_grid()))
+    });
+    sim.parcels = ordered;
+    p.install(|| sim.map_to_grid());
     g.bench_function("forces", |b| b.iter(|| p.install(|| sim.bench_forces())));
     let saved = sim.parcels.clone();
     g.bench_function("push", |b| {

@@ -165,7 +165,10 @@ def cpfd_case(d):
     tm = gnu_time(os.path.join(d, "time.txt")) or {}
     st = s["stage_seconds"]
     loop = sum(v for k, v in st.items() if k != "output")
-    return {"summary": s, "time": tm, "loop": loop}
+    # The stage timers are wall clock; on a loaded machine a thread waits
+    # for a core, so their CPU share is taken as the process's CPU / wall.
+    scale = tm["cpu"] / tm["wall"] if tm.get("cpu") and tm.get("wall") else 1.0
+    return {"summary": s, "time": tm, "loop": loop, "cpu_scale": scale, "cpu_loop": loop * scale}
 
 
 def main():
@@ -278,6 +281,13 @@ def main():
                      f"{fmt(per)} ns/{unit}" if per else "–"])
     w(table(["kernel", "threads", "time [ms]", "elements", "per element"], rows) if rows
       else "No kernel results (see the notices).")
+    for tt in ("1t", "2t"):
+        a, b = kern.get(("deposit", tt)), kern.get(("deposit_shuffled", tt))
+        if a and b:
+            w("")
+            w(f"Parcels in a random order instead of the fills' cell order make the deposit "
+              f"{b[0] / a[0]:.2f}× slower ({tt}): what sorting by cell would recover in a "
+              "flow that mixes the parcels.")
 
     # --- roofline ------------------------------------------------------------
     w("")
@@ -376,9 +386,12 @@ def main():
             rows.append([name, fmt(bs["wall_time"]), fmt(cs["wall_time"]),
                          f"{bs['wall_time'] / cs['wall_time']:.2f}",
                          f"{bc / cc:.2f}" if bc and cc else "–",
-                         f"{b['loop'] / c['loop']:.2f}", same])
+                         f"{b['cpu_loop'] / c['cpu_loop']:.2f}", same])
         w(table(["case", "baseline wall [s]", "now wall [s]", "speed-up (wall)",
-                 "speed-up (CPU)", "speed-up (time loop)", "same steps and solids mass"], rows))
+                 "speed-up (CPU)", "speed-up (time loop, CPU)", "same steps and solids mass"], rows))
+        w("")
+        w("On a loaded machine the two runs met different loads: the CPU columns are the "
+          "comparable ones.")
 
     # --- MPPICFoam -----------------------------------------------------------
     w("")
@@ -387,9 +400,10 @@ def main():
     w("`scripts/run-mppic-settling.sh` on each case: cpfd's own initial parcels, the "
       "same cells and end time, fixed Δt = the case's `max_dt` (cpfd chooses Δt ≤ max_dt "
       "from its CFL limits, so the step counts may differ: the comparison is per "
-      "parcel-step). 'Time loop' excludes start-up and final output: for MPPICFoam the "
-      "`ExecutionTime` (CPU) between its first and last step, for cpfd the sum of the "
-      "stage timers without output.")
+      "parcel-step). 'Run' is the CPU time of the whole process (start-up and output "
+      "included). 'Time loop' excludes them: for MPPICFoam the `ExecutionTime` (CPU) "
+      "between its first and last step, for cpfd the sum of the stage timers without "
+      "output times the process's CPU/wall ratio (the timers are wall clock).")
     w("")
     rows = []
     ratios = {}
@@ -407,7 +421,7 @@ def main():
         if c:
             cs = c["summary"]
             c_run = cs["parcel_steps"] / c["time"]["cpu"] if c["time"].get("cpu") else None
-            c_loop = cs["parcel_steps"] / c["loop"] if c["loop"] else None
+            c_loop = cs["parcel_steps"] / c["cpu_loop"] if c["cpu_loop"] else None
         r_run = c_run / m_run if c_run and m_run else None
         r_loop = c_loop / m_loop if c_loop and m_loop else None
         ratios[name] = (r_loop, r_run)
@@ -438,18 +452,26 @@ def main():
             continue
         s, tm = r["summary"], r["time"]
         p = chk.get("parcels") or s["parcels_present"]
-        per_step = r["loop"] / s["steps"]
+        per_step = r["cpu_loop"] / s["steps"]
+        no_p = (r["loop"] - s["stage_seconds"]["pressure"]) * r["cpu_scale"] / s["steps"]
         setup = s["wall_time"] - sum(s["stage_seconds"].values())
         rss = tm.get("rss")
         pts.append((p, rss, per_step))
         if big is None or p > big[0]:
-            big, big_name = (p, s), n
+            big, big_name = (p, r), n
         srows.append([n, fmt(p), fmt(chk.get("cells")), fmt(s["steps"]), fmt(setup),
-                      fmt(per_step), fmt(1e9 * per_step / p), f"{rss / 2**20:.0f}" if rss else "–",
-                      f"{rss / p:.0f}" if rss else "–",
+                      f"{r['cpu_scale']:.2f}", fmt(per_step), fmt(1e9 * per_step / p),
+                      fmt(1e9 * no_p / p), f"{s['pressure_iterations_total'] / s['steps']:.0f}",
+                      f"{rss / 2**20:.0f}" if rss else "–", f"{rss / p:.0f}" if rss else "–",
                       f"{chk.get('est_mib', '–')}"])
-    w(table(["target", "parcels", "cells", "steps", "setup [s]", "time per step [s]",
-             "ns per parcel-step", "peak RSS [MiB]", "RSS B/parcel", "estimate [MiB]"], srows))
+    w("Time per step: the stage timers without output, times the process's CPU/wall "
+      "ratio (shown). The pressure CG needs more iterations on a larger grid (Jacobi "
+      "preconditioning), so its cost per parcel grows; the column without it shows the "
+      "parcel work alone.")
+    w("")
+    w(table(["target", "parcels", "cells", "steps", "setup [s]", "CPU/wall",
+             "CPU per step [s]", "ns per parcel-step", "without the pressure solve",
+             "CG iterations per step", "peak RSS [MiB]", "RSS B/parcel", "estimate [MiB]"], srows))
     slope = None
     if len([q for q in pts if q[1]]) >= 2:
         xs = [q[0] for q in pts if q[1]]
@@ -460,20 +482,25 @@ def main():
         icpt = my - slope * mx
         ts = [q[2] for q in pts]
         tslope = sum((x - mx) * (t - sum(ts) / len(ts)) for x, t in zip(xs, ts)) / sxx
+        dev_m = max(abs(y - (icpt + slope * x)) / y for x, y in zip(xs, ys))
+        per = [1e9 * t / x for x, t in zip(xs, ts)]
         w("")
         w(f"Least-squares line through the peak memory: **{slope:.0f} B per parcel** "
-          f"(its share of the cell arrays at 64 parcels per cell included) + "
-          f"{icpt / 2**20:.1f} MiB; time per step {1e9 * tslope:.0f} ns per parcel.")
+          f"(its share of the cell arrays at 64 parcels per cell included) "
+          f"{icpt / 2**20:+.1f} MiB, largest deviation from the line {100 * dev_m:.1f} %. "
+          f"Time per step: slope {1e9 * tslope:.0f} ns per parcel; per parcel-step from "
+          f"{min(per):.0f} to {max(per):.0f} ns over the sizes.")
     if big:
-        p, s = big
-        st = s["stage_seconds"]
+        p, r = big
+        s = r["summary"]
+        st = {k: v * r["cpu_scale"] for k, v in s["stage_seconds"].items()}
         w("")
         chk = check_info(os.path.join(sdir, f"check-{big_name}.txt"))
         l3 = re.search(r"L3 cache ([^;]*)", m.get("caches", ""))
         arrays = f"{p * chk['est_pp'] / 2**20:.0f} MiB of parcel arrays" if chk.get("est_pp") else "parcel arrays"
         w(f"Largest run ({fmt(p)} parcels, {arrays}; last-level cache "
-          f"{l3.group(1).strip() if l3 else '?'}): the stages per parcel-step and the "
-          "bandwidth the streamed bytes imply:")
+          f"{l3.group(1).strip() if l3 else '?'}): the stages per parcel-step (CPU-scaled "
+          "as above) and the bandwidth the streamed bytes imply:")
         w("")
         rows = []
         for k, key in (("mapping", "deposit"), ("forces", "forces"), ("push", "push")):
