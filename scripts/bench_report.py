@@ -296,7 +296,8 @@ def main():
     w("Bytes streamed from the parcel arrays per parcel and step, counted from the code "
       "(`scripts/bench_report.py`, `BYTES`), times the measured parcel rate, against "
       "the one-thread STREAM triad. The grid values a parcel gathers are listed but not "
-      "counted: for these grids they stay in cache.")
+      "counted: with the parcels ordered by cell they come from cache (`deposit_shuffled` "
+      "above shows the cost when they are not).")
     w("")
     rows = []
     roof = {}
