@@ -228,4 +228,6 @@ done
 
 echo "uptime_end=$(uptime)" >> "$out/machine.txt"
 python3 scripts/bench_report.py "$out" "$report"
+# The MPPICFoam ratios and the other targets, as in the report.
+sed -n "/^## The issue's targets/,/^## What limits/p" "$report" | grep '^| [^-t]' || true
 echo "report: $report (raw results in $out)"
