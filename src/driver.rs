@@ -142,13 +142,12 @@ pub struct RunOptions {
 /// Progress callback: simulated time, end time, steps.
 pub type Progress<'a> = &'a mut (dyn FnMut(&Simulation) + Send);
 
-/// Reusable buffers for building output frames.
+/// Reusable buffers for building output frames (the parcels' own arrays are
+/// written in place; only their density is computed per parcel).
 #[derive(Default)]
 struct FrameBuffers {
     u_cell: Vec<[f64; 3]>,
     density: Vec<f64>,
-    species: Vec<u32>,
-    vel: Vec<f64>,
     no_fluid_p: Vec<f64>,
     no_fluid_theta_f: Vec<f64>,
 }
@@ -161,6 +160,10 @@ fn write_frame(
     series: &mut Option<Series>,
     h5: &mut Option<ResultsFile>,
 ) -> Result<(), IoError> {
+    if series.is_none() && h5.is_none() {
+        // No VTU and no HDF5 output: no frame to build.
+        return Ok(());
+    }
     let g = &sim.grid;
     let nc = g.ncells();
     buf.u_cell.resize(nc, [0.0; 3]);
@@ -186,11 +189,6 @@ fn write_frame(
             .iter()
             .map(|&s| sim.scene.species[s as usize].density),
     );
-    buf.vel.clear();
-    buf.vel
-        .extend(pr.vel.iter().flat_map(|v| v.iter().copied()));
-    buf.species.clear();
-    buf.species.extend_from_slice(&pr.species);
     let u_flat: &[f64] = buf.u_cell.as_flattened();
     let species_names: Vec<String> = sim
         .scene
@@ -261,7 +259,7 @@ fn write_frame(
                 name: "velocity",
                 unit: "m/s",
                 components: 3,
-                data: FieldData::F64(&buf.vel),
+                data: FieldData::F64(pr.vel.as_flattened()),
             },
             Field {
                 name: "diameter",
@@ -279,7 +277,7 @@ fn write_frame(
                 name: "species",
                 unit: "-",
                 components: 1,
-                data: FieldData::U32(&buf.species),
+                data: FieldData::U32(&pr.species),
             },
             Field {
                 name: "particles_per_parcel",

@@ -36,7 +36,7 @@ mod state;
 
 use crate::grid::Grid;
 use crate::scene::{Boundary, FluidSpec, Vec3, WallSlip};
-use linalg::{axpy, Reducer};
+use linalg::{pcg, PcgWork, Reducer, MIN_LEN};
 use rayon::prelude::*;
 
 /// Smallest fluid fraction used in the fluid operators [-].
@@ -112,10 +112,7 @@ pub struct Fluid {
     kf: [Vec<f64>; 3],
     rhs: Vec<f64>,
     pp: Vec<f64>,
-    r: Vec<f64>,
-    z: Vec<f64>,
-    q: Vec<f64>,
-    s: Vec<f64>,
+    pcg: PcgWork,
     diag: Vec<f64>,
     red: Reducer,
     /// Iterations and final relative residual of the last pressure solve.
@@ -188,10 +185,7 @@ impl Fluid {
             kf: faces(0.0),
             rhs: vec![0.0; nc],
             pp: vec![0.0; nc],
-            r: vec![0.0; nc],
-            z: vec![0.0; nc],
-            q: vec![0.0; nc],
-            s: vec![0.0; nc],
+            pcg: PcgWork::new(nc),
             diag: vec![0.0; nc],
             red: Reducer::default(),
             last_iterations: 0,
@@ -674,50 +668,76 @@ impl Fluid {
         Ok(())
     }
 
-    /// y = L x, L the pressure-correction operator Σ K (x_c − x_nb).
+    /// y = L x, L the pressure-correction operator Σ K (x_c − x_nb). Runs
+    /// over rows of cells along x, so that a cell's (i, j, k) costs no
+    /// integer division (the CG's hot loop).
     fn apply_operator(&self, grid: &Grid, x: &[f64], y: &mut [f64]) {
         let kf = &self.kf;
         let bc = self.bc;
-        y.par_iter_mut().enumerate().for_each(|(c, yc)| {
-            let ijk = grid.cell_ijk(c);
-            let xc = x[c];
-            let mut acc = 0.0;
-            for a in 0..3 {
-                let n = grid.n[a];
-                let periodic = matches!(bc[a][0], Boundary::Periodic);
-                let mut hi = ijk;
-                hi[a] += 1;
-                let f_lo = grid.face(a, ijk[0], ijk[1], ijk[2]);
-                let f_hi = grid.face(a, hi[0], hi[1], hi[2]);
-                // Low face.
-                if ijk[a] > 0 {
-                    let mut t = ijk;
-                    t[a] -= 1;
-                    acc += kf[a][f_lo] * (xc - x[grid.cell(t[0], t[1], t[2])]);
-                } else if periodic {
-                    let mut t = ijk;
-                    t[a] = n - 1;
-                    acc += kf[a][f_lo] * (xc - x[grid.cell(t[0], t[1], t[2])]);
-                } else if matches!(bc[a][0], Boundary::PressureOutlet { .. }) {
-                    acc += kf[a][f_lo] * xc;
+        let (nx, ny) = (grid.n[0], grid.n[1]);
+        y.par_chunks_mut(nx)
+            .with_min_len((MIN_LEN / nx).max(1))
+            .enumerate()
+            .for_each(|(row, yr)| {
+                let (j, k) = (row % ny, row / ny);
+                for (i, yc) in yr.iter_mut().enumerate() {
+                    let c = row * nx + i;
+                    let ijk = [i, j, k];
+                    let xc = x[c];
+                    let mut acc = 0.0;
+                    for a in 0..3 {
+                        let n = grid.n[a];
+                        let periodic = matches!(bc[a][0], Boundary::Periodic);
+                        let mut hi = ijk;
+                        hi[a] += 1;
+                        let f_lo = grid.face(a, ijk[0], ijk[1], ijk[2]);
+                        let f_hi = grid.face(a, hi[0], hi[1], hi[2]);
+                        // Low face.
+                        if ijk[a] > 0 {
+                            let mut t = ijk;
+                            t[a] -= 1;
+                            acc += kf[a][f_lo] * (xc - x[grid.cell(t[0], t[1], t[2])]);
+                        } else if periodic {
+                            let mut t = ijk;
+                            t[a] = n - 1;
+                            acc += kf[a][f_lo] * (xc - x[grid.cell(t[0], t[1], t[2])]);
+                        } else if matches!(bc[a][0], Boundary::PressureOutlet { .. }) {
+                            acc += kf[a][f_lo] * xc;
+                        }
+                        // High face.
+                        if ijk[a] + 1 < n {
+                            let mut t = ijk;
+                            t[a] += 1;
+                            acc += kf[a][f_hi] * (xc - x[grid.cell(t[0], t[1], t[2])]);
+                        } else if periodic {
+                            let mut t = ijk;
+                            t[a] = 0;
+                            // Face n is the alias of face 0 on a periodic axis.
+                            let f0 = grid.face(a, t[0], t[1], t[2]);
+                            acc += kf[a][f0] * (xc - x[grid.cell(t[0], t[1], t[2])]);
+                        } else if matches!(bc[a][1], Boundary::PressureOutlet { .. }) {
+                            acc += kf[a][f_hi] * xc;
+                        }
+                    }
+                    *yc = acc;
                 }
-                // High face.
-                if ijk[a] + 1 < n {
-                    let mut t = ijk;
-                    t[a] += 1;
-                    acc += kf[a][f_hi] * (xc - x[grid.cell(t[0], t[1], t[2])]);
-                } else if periodic {
-                    let mut t = ijk;
-                    t[a] = 0;
-                    // Face n is the alias of face 0 on a periodic axis.
-                    let f0 = grid.face(a, t[0], t[1], t[2]);
-                    acc += kf[a][f0] * (xc - x[grid.cell(t[0], t[1], t[2])]);
-                } else if matches!(bc[a][1], Boundary::PressureOutlet { .. }) {
-                    acc += kf[a][f_hi] * xc;
-                }
-            }
-            *yc = acc;
-        });
+            });
+    }
+
+    /// One pressure-correction solve on the current coefficients and
+    /// right-hand side (set by the last [`Fluid::step`]); returns the CG
+    /// iterations. Kernel entry point for `benches/kernels.rs`.
+    #[doc(hidden)]
+    pub fn bench_pressure_solve(
+        &mut self,
+        grid: &Grid,
+        tol: f64,
+        max_iter: usize,
+    ) -> Result<usize, FluidError> {
+        let dirichlet = (0..3)
+            .any(|a| (0..2).any(|s| matches!(self.bc[a][s], Boundary::PressureOutlet { .. })));
+        self.solve_pressure(grid, tol, max_iter, dirichlet)?;
+        Ok(self.last_iterations)
     }
 
     fn solve_pressure(
@@ -765,93 +785,52 @@ impl Fluid {
             diag
         };
         self.diag = ones_like;
-        let bnorm = self.red.dot(&self.rhs, &self.rhs).sqrt();
-        self.pp.iter_mut().for_each(|v| *v = 0.0);
-        self.last_iterations = 0;
-        self.last_residual = 0.0;
-        if bnorm == 0.0 || !bnorm.is_finite() {
-            if !bnorm.is_finite() {
-                return Err(FluidError::NonFinite {
-                    what: "pressure right-hand side",
-                    index: 0,
-                });
-            }
-            return Ok(());
-        }
-        let mut r = std::mem::take(&mut self.r);
-        let mut z = std::mem::take(&mut self.z);
-        let mut q = std::mem::take(&mut self.q);
-        let mut s = std::mem::take(&mut self.s);
         let mut x = std::mem::take(&mut self.pp);
-        r.copy_from_slice(&self.rhs);
-        z.par_iter_mut()
-            .zip(r.par_iter())
-            .zip(self.diag.par_iter())
-            .for_each(|((z, r), d)| *z = r / d);
-        s.copy_from_slice(&z);
-        let mut rz = self.red.dot(&r, &z);
-        let mut result = Err(FluidError::PressureNotConverged {
-            iterations: max_iter,
-            residual: 1.0,
-            tolerance: tol,
-        });
-        for it in 1..=max_iter {
-            self.apply_operator(grid, &s, &mut q);
-            let sq = self.red.dot(&s, &q);
-            if sq <= 0.0 {
-                let res = self.red.dot(&r, &r).sqrt() / bnorm;
-                result = if res <= tol.sqrt() {
-                    Ok(())
-                } else {
-                    Err(FluidError::PressureNotConverged {
-                        iterations: it,
-                        residual: res,
-                        tolerance: tol,
-                    })
-                };
-                self.last_iterations = it;
-                self.last_residual = res;
-                break;
-            }
-            let alpha = rz / sq;
-            axpy(alpha, &s, &mut x);
-            axpy(-alpha, &q, &mut r);
-            let res = self.red.dot(&r, &r).sqrt() / bnorm;
-            self.last_iterations = it;
-            self.last_residual = res;
-            if res <= tol {
-                result = Ok(());
-                break;
-            }
-            if it == max_iter {
-                result = Err(FluidError::PressureNotConverged {
-                    iterations: it,
-                    residual: res,
-                    tolerance: tol,
-                });
-                break;
-            }
-            z.par_iter_mut()
-                .zip(r.par_iter())
-                .zip(self.diag.par_iter())
-                .for_each(|((z, r), d)| *z = r / d);
-            let rz_new = self.red.dot(&r, &z);
-            let beta = rz_new / rz;
-            rz = rz_new;
-            s.par_iter_mut()
-                .zip(z.par_iter())
-                .for_each(|(s, z)| *s = z + beta * *s);
+        let mut work = std::mem::take(&mut self.pcg);
+        let diag = &self.diag;
+        let this = &*self;
+        let out = pcg(
+            |s, q| this.apply_operator(grid, s, q),
+            |r, z| {
+                z.par_iter_mut()
+                    .with_min_len(MIN_LEN)
+                    .zip(r.par_iter())
+                    .zip(diag.par_iter())
+                    .for_each(|((z, r), d)| *z = r / d)
+            },
+            &self.rhs,
+            &mut x,
+            &mut work,
+            tol,
+            max_iter,
+        );
+        self.last_iterations = out.iterations;
+        self.last_residual = out.residual;
+        if !out.bnorm.is_finite() {
+            self.pp = x;
+            self.pcg = work;
+            return Err(FluidError::NonFinite {
+                what: "pressure right-hand side",
+                index: 0,
+            });
         }
-        if !dirichlet {
-            let m = self.red.sum(&x) / grid.ncells() as f64;
+        // A breakdown (sᵀLs ≤ 0) at round-off is accepted within √tol.
+        let ok = out.converged || out.breakdown && out.residual <= tol.sqrt();
+        if !dirichlet && out.bnorm > 0.0 {
+            let m = work.red.sum(&x) / grid.ncells() as f64;
             x.iter_mut().for_each(|v| *v -= m);
         }
-        self.r = r;
-        self.z = z;
-        self.q = q;
-        self.s = s;
         self.pp = x;
-        result
+        self.pcg = work;
+        if ok {
+            Ok(())
+        } else {
+            Err(FluidError::PressureNotConverged {
+                iterations: out.iterations,
+                residual: out.residual,
+                tolerance: tol,
+            })
+        }
     }
 
     /// Largest |u_a| o_a / h_a over all faces (o_a the open-area fraction) [1/s].

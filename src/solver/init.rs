@@ -225,6 +225,8 @@ pub fn mapping_norms(grid: &Grid, geo: &Geometry, valid: FaceValidity) -> (Vec<f
         valid,
         cell_open: &geo.cell_open,
         face_open: [&geo.face_open[0], &geo.face_open[1], &geo.face_open[2]],
+        unit_open: [false; 4],
+        inv_h: grid.h.map(|h| 1.0 / h),
     };
     // Nodes within two cells of a solid are integrated; their sample points
     // come from the cells within four.

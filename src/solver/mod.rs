@@ -109,6 +109,10 @@ fn mapper<'a>(grid: &'a Grid, geo: &'a Geometry, valid: FaceValidity) -> Mapper<
         valid,
         cell_open: &geo.cell_open,
         face_open: [&geo.face_open[0], &geo.face_open[1], &geo.face_open[2]],
+        // Always renormalise by the open fractions (the mapping normalisers
+        // assume it; the unit-open shortcut changes results at round-off).
+        unit_open: [false; 4],
+        inv_h: grid.h.map(|h| 1.0 / h),
     }
 }
 
@@ -360,25 +364,34 @@ impl Simulation {
             let mut cell_dep = std::mem::take(&mut self.cell_dep);
             let m = mapper(&self.grid, &self.geo, self.valid);
             let p = &self.parcels;
-            let mut outs: Vec<&mut [f64]> = Vec::with_capacity(1 + nsp);
+            // The output slices: a fixed array (no allocation in the step) for
+            // up to 15 species, a vector beyond.
             let (tp, ts) = (&mut self.theta_p, &mut self.theta_p_species);
-            outs.push(tp.as_mut_slice());
-            for s in ts.iter_mut() {
-                outs.push(s.as_mut_slice());
-            }
+            let mut fixed: [&mut [f64]; 16] = Default::default();
+            let mut many: Vec<&mut [f64]> = Vec::new();
+            let outs: &mut [&mut [f64]] = if nsp < 16 {
+                fixed[0] = tp.as_mut_slice();
+                for (o, s) in fixed[1..].iter_mut().zip(ts.iter_mut()) {
+                    *o = s.as_mut_slice();
+                }
+                &mut fixed[..1 + nsp]
+            } else {
+                many.push(tp.as_mut_slice());
+                many.extend(ts.iter_mut().map(|s| s.as_mut_slice()));
+                &mut many
+            };
             cell_dep.run(
                 p.len(),
                 |i| m.stencil(Lattice::Cell, p.pos[i]),
-                |i, v| {
+                |i, _, v| {
                     let sv = p.solids_volume(i);
                     v.iter_mut().for_each(|x| *x = 0.0);
                     v[0] = sv;
                     v[1 + p.species[i] as usize] = sv;
                     true
                 },
-                &mut outs,
+                outs,
             );
-            drop(outs);
             self.cell_dep = cell_dep;
         }
         let norm = &self.cell_norm;
@@ -399,7 +412,7 @@ impl Simulation {
             dep.run(
                 p.len(),
                 |i| m.stencil(Lattice::Face(a), p.pos[i]),
-                |i, v| {
+                |i, _, v| {
                     let sv = p.solids_volume(i);
                     v[0] = sv;
                     v[1] = sv * p.vel[i][a];
@@ -670,7 +683,7 @@ impl Simulation {
                 dep.run(
                     p.len(),
                     |i| m.stencil(Lattice::Face(a), p.pos[i]),
-                    |i, v| {
+                    |i, _, v| {
                         v[0] = p.solids_volume(i) * tr[i][a];
                         true
                     },
@@ -797,7 +810,7 @@ impl Simulation {
                 dep.run(
                     p.len(),
                     |i| m.stencil(Lattice::Face(a), p.pos[i]),
-                    |i, v| {
+                    |i, _, v| {
                         let sv = p.solids_volume(i);
                         let mass = sv * rho_sp[p.species[i] as usize];
                         let x = p.vel[i][a] + dt * acc[i][a];
@@ -910,6 +923,23 @@ impl Simulation {
                 });
         }
         self.timers.push += t0.elapsed().as_secs_f64();
+    }
+
+    /// Stage 3 alone (the trial velocities, the stress solve, the forces and
+    /// the fluid's implicit-drag sums): kernel entry point for `benches/kernels.rs`.
+    #[doc(hidden)]
+    pub fn bench_forces(&mut self) {
+        self.parcel_trial();
+        self.implicit_stress();
+        self.parcel_forces();
+    }
+
+    /// Stage 5 alone (interpolation of the new fluid velocity, implicit
+    /// update, move), on the D' and accelerations of the last forces stage:
+    /// kernel entry point for `benches/kernels.rs`.
+    #[doc(hidden)]
+    pub fn bench_push(&mut self) {
+        self.push();
     }
 
     /// Removes exited parcels and parcels with non-finite state (counted as lost).
