@@ -44,7 +44,7 @@ fn top_interface_falls_at_hindered_stokes_velocity() {
 
 /// The same column resolved laterally.
 #[test]
-#[ignore = "KNOWN FAILURE (issues 2/3): laterally resolved, the upper interface goes unstable: it grows from round-off and mixes the column (here +134 % on the speed). Growth rate in a 2 × 1 column, free-slip walls: 1.7 /s at Δt 15 ms, 0.4 /s at 5 ms, 0.13 /s at 3.5 ms, none at 2 ms. Not caused by the stress, the hindrance, the wall slip, the explicit viscous/convective terms (faster without them), the lagged ∂θf/∂t or the explicit ∇p on the parcels (all tested)"]
+#[ignore = "KNOWN FAILURE (issues 2/3): laterally resolved, the upper interface goes unstable: it grows from round-off and mixes the column (here +96 % on the speed at the commit that split ∇p between the phases; +134 % before). Growth rate in a 2 × 1 column, free-slip walls: 1.7 /s at Δt 15 ms, 0.4 /s at 5 ms, 0.13 /s at 3.5 ms, none at 2 ms. Not caused by the stress, the hindrance, the wall slip, the explicit viscous/convective terms (faster without them), the lagged ∂θf/∂t or the explicit ∇p on the parcels (all tested)"]
 fn top_interface_falls_at_hindered_stokes_velocity_4x4_across() {
     settle(4);
 }
