@@ -1110,33 +1110,38 @@ impl Simulation {
     /// Bytes per parcel (store plus per-step scratch) and per cell (all
     /// cell and face arrays, deposition buffers included).
     pub fn memory_bytes(&self) -> Memory {
+        let stress = self.scene.stress.is_some();
+        let friction = self.scene.friction.is_some() && stress;
+        // Store; D′, the non-drag acceleration, the exit flag; crossing monitors'
+        // old positions; the trial velocity (with a stress); 1/S (with friction).
         let per_parcel = Parcels::BYTES_PER_PARCEL
             + 8
             + 24
             + 1
-            + if self.monitors.needs_old_positions() {
-                24
-            } else {
-                0
-            }
-            + if self.scene.friction.is_some() { 8 } else { 0 };
+            + if self.monitors.needs_old_positions() { 24 } else { 0 }
+            + if stress { 24 } else { 0 }
+            + if friction { 8 } else { 0 };
         let nsp = self.rho_species.len();
-        // Cell arrays: θp, τ, mobility, per species θp; three face arrays per axis (θp, ū_s, ∇τ).
-        let mut per_cell = 8 * (3 + nsp) + 3 * 3 * 8;
-        if self.scene.friction.is_some() {
+        // Cell arrays: θp, τ, mobility, per species θp; three face arrays per axis (θp, ū_s, ∇τ);
+        // the mapping normalisers (cell and three face lattices).
+        let mut per_cell = 8 * (3 + nsp) + 3 * 3 * 8 + 4 * 8;
+        if stress {
+            per_cell += 3 * 8; // face means of the trial velocity
+        }
+        if friction {
             per_cell += 8; // wall area density
         }
-        // Deposition buffers: (1 + nsp) cell quantities and 4 per face axis, CHUNKS copies.
-        per_cell += crate::particles::mapping::CHUNKS * 8 * ((1 + nsp) + 3 * 4);
+        // Deposition buffers: (1 + nsp) cell quantities and 5 per face axis, CHUNKS copies.
+        per_cell += crate::particles::mapping::CHUNKS * 8 * ((1 + nsp) + 3 * 5);
         if self.packing.is_some() {
-            // θ*, θ̂, τ, residual, diagonal, five CG vectors, flag; six links (12 B each)
-            // and one coefficient per face.
-            per_cell += 8 * 10 + 1 + 6 * 12 + 3 * 8;
+            // θ*, θ̂, τ, residual, diagonal, preconditioner, five CG vectors, flag; six
+            // links (12 B each) and one coefficient per face.
+            per_cell += 8 * 11 + 1 + 6 * 12 + 3 * 8;
         }
         if self.fluid.is_some() {
             // Cells: p, θf, rhs, p', r, z, q, s, diag; faces: u, θf, θf°, β, src,
-            // solids coefficient and flux, ∇p, û, d, K.
-            per_cell += 8 * 9 + 3 * 11 * 8;
+            // solids coefficient, flux and mobility, ∇p, ∇p°, û, d, K.
+            per_cell += 8 * 9 + 3 * 13 * 8;
         }
         Memory {
             parcels: self.parcels.len(),
