@@ -44,7 +44,12 @@ fn slope(t: &[f64], y: &[f64]) -> f64 {
 fn run_hopper(
     end: Option<f64>,
     tag: &str,
-) -> (cpfd::scene::Scene, cpfd::driver::Summary, Vec<String>, Vec<Vec<f64>>) {
+) -> (
+    cpfd::scene::Scene,
+    cpfd::driver::Summary,
+    Vec<String>,
+    Vec<Vec<f64>>,
+) {
     std::env::set_var("HDF5_USE_FILE_LOCKING", "FALSE");
     let case = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/ci_hopper_sand.toml");
     let (mut scene, text) = cpfd::case::load_case(&case).unwrap_or_else(|e| panic!("{e}"));
@@ -60,14 +65,18 @@ fn run_hopper(
         if bad.len() < 5 {
             for (i, x) in sim.parcels.pos.iter().enumerate() {
                 if !sim.geo.is_open(*x) {
-                    bad.push(format!("parcel {i} inside a wall at t = {}: {x:?}", sim.time));
+                    bad.push(format!(
+                        "parcel {i} inside a wall at t = {}: {x:?}",
+                        sim.time
+                    ));
                     break;
                 }
             }
         }
     };
     let opts = cpfd::driver::RunOptions::default();
-    let summary = cpfd::driver::run(&scene, &text, &out, &opts, &mut check).unwrap_or_else(|e| panic!("{e}"));
+    let summary =
+        cpfd::driver::run(&scene, &text, &out, &opts, &mut check).unwrap_or_else(|e| panic!("{e}"));
     assert!(bad.is_empty(), "{bad:?}");
     assert!(steps > 100, "{steps}");
     let b = summary.balance;
@@ -94,13 +103,28 @@ fn run_hopper(
 #[test]
 fn hopper_gate_holds_then_sand_flows_and_no_parcel_enters_a_wall() {
     let (_, summary, header, rows) = run_hopper(Some(0.45), "short");
-    let col = |name: &str| header.iter().position(|h| h.starts_with(&format!("{name} "))).unwrap();
+    let col = |name: &str| {
+        header
+            .iter()
+            .position(|h| h.starts_with(&format!("{name} ")))
+            .unwrap()
+    };
     let (it, iflux) = (col("time"), col("orifice_flux"));
-    let before = rows.iter().filter(|r| r[it] < 0.3 - 1e-9).map(|r| r[iflux].abs()).fold(0.0, f64::max);
+    let before = rows
+        .iter()
+        .filter(|r| r[it] < 0.3 - 1e-9)
+        .map(|r| r[iflux].abs())
+        .fold(0.0, f64::max);
     assert_eq!(before, 0.0, "sand crossed the tube below the closed gate");
     let after = -rows.last().unwrap()[iflux];
-    eprintln!("discharged by 0.45 s: {after:.5} kg; exited {:.5} kg", summary.balance.mass_exited);
-    assert!(after > 1e-3, "only {after} kg discharged in 0.15 s after the gate opened");
+    eprintln!(
+        "discharged by 0.45 s: {after:.5} kg; exited {:.5} kg",
+        summary.balance.mass_exited
+    );
+    assert!(
+        after > 1e-3,
+        "only {after} kg discharged in 0.15 s after the gate opened"
+    );
     assert!(summary.balance.mass_exited > 0.0);
 }
 
@@ -120,7 +144,12 @@ fn hopper_discharges_at_a_constant_beverloo_rate_with_hydrostatic_air_before() {
     let t_open = 0.3;
     let h_top = scene.grid.origin[2] + scene.grid.size[2];
     let rho_f = scene.fluid.unwrap().density;
-    for (name, z) in [("p_z1cm", 0.0125), ("p_z4cm", 0.04), ("p_z7cm", 0.07), ("p_z10cm", 0.10)] {
+    for (name, z) in [
+        ("p_z1_25cm", 0.0125),
+        ("p_z4cm", 0.04),
+        ("p_z7cm", 0.07),
+        ("p_z10cm", 0.10),
+    ] {
         let ip = col(name);
         let before: Vec<f64> = rows
             .iter()
@@ -131,8 +160,15 @@ fn hopper_discharges_at_a_constant_beverloo_rate_with_hydrostatic_air_before() {
         let p = before.iter().sum::<f64>() / before.len() as f64;
         let hydro = rho_f * G * (h_top - z);
         let err = (p - hydro) / hydro;
-        eprintln!("pressure at z = {z} m before opening: {p:.5} Pa, air column {hydro:.5} Pa ({:+.2} %)", 100.0 * err);
-        assert!(err.abs() < 0.01, "{name}: {p} Pa vs {hydro} Pa ({:+.2} %)", 100.0 * err);
+        eprintln!(
+            "pressure at z = {z} m before opening: {p:.5} Pa, air column {hydro:.5} Pa ({:+.2} %)",
+            100.0 * err
+        );
+        assert!(
+            err.abs() < 0.01,
+            "{name}: {p} Pa vs {hydro} Pa ({:+.2} %)",
+            100.0 * err
+        );
     }
 
     // 2.–3. Discharged mass (downward crossings of the plane in the tube)
@@ -140,7 +176,8 @@ fn hopper_discharges_at_a_constant_beverloo_rate_with_hydrostatic_air_before() {
     // z = 2.732 cm: the bin holds more than the cone plus π R² D ρ).
     let r_bin = 0.015;
     let rho_bulk = 0.64 * 2760.0;
-    let cone = std::f64::consts::PI * 0.01732 / 3.0 * (0.005f64.powi(2) + 0.005 * r_bin + r_bin * r_bin);
+    let cone =
+        std::f64::consts::PI * 0.01732 / 3.0 * (0.005f64.powi(2) + 0.005 * r_bin + r_bin * r_bin);
     let m_one_d = rho_bulk * (cone + std::f64::consts::PI * r_bin * r_bin * 2.0 * r_bin);
     let t0 = t_open + 0.1; // after the start-up transient
     let flowing: Vec<(f64, f64)> = rows
@@ -148,14 +185,22 @@ fn hopper_discharges_at_a_constant_beverloo_rate_with_hydrostatic_air_before() {
         .filter(|r| r[it] >= t0 && r[ih] > m_one_d)
         .map(|r| (r[it], -r[iflux]))
         .collect();
-    assert!(flowing.len() > 20, "only {} samples with the fill above one diameter", flowing.len());
+    assert!(
+        flowing.len() > 20,
+        "only {} samples with the fill above one diameter",
+        flowing.len()
+    );
     let (t_end, _) = *flowing.last().unwrap();
     let windows = 3;
     let span = (t_end - t0) / windows as f64;
     let mut rates = Vec::new();
     for w in 0..windows {
         let (a, bnd) = (t0 + w as f64 * span, t0 + (w + 1) as f64 * span);
-        let (t, m): (Vec<f64>, Vec<f64>) = flowing.iter().filter(|(t, _)| *t >= a && *t <= bnd).copied().unzip();
+        let (t, m): (Vec<f64>, Vec<f64>) = flowing
+            .iter()
+            .filter(|(t, _)| *t >= a && *t <= bnd)
+            .copied()
+            .unzip();
         rates.push(slope(&t, &m));
     }
     let all: (Vec<f64>, Vec<f64>) = flowing.iter().copied().unzip();
@@ -167,6 +212,13 @@ fn hopper_discharges_at_a_constant_beverloo_rate_with_hydrostatic_air_before() {
         100.0 * spread,
         100.0 * (rate / w_bev - 1.0)
     );
-    assert!(spread < 0.05, "window rates {rates:?} differ from the mean {rate} by {:.1} %", 100.0 * spread);
-    assert!((rate / w_bev - 1.0).abs() < 0.2, "rate {rate} kg/s vs Beverloo {w_bev} kg/s");
+    assert!(
+        spread < 0.05,
+        "window rates {rates:?} differ from the mean {rate} by {:.1} %",
+        100.0 * spread
+    );
+    assert!(
+        (rate / w_bev - 1.0).abs() < 0.2,
+        "rate {rate} kg/s vs Beverloo {w_bev} kg/s"
+    );
 }

@@ -229,13 +229,8 @@ impl Simulation {
         if let Some(f) = self.fluid.as_mut() {
             f.restore_state(r)?;
         }
-        // The mapping normalisers follow the open fractions.
-        (self.cell_norm, self.face_norm) =
-            super::init::mapping_norms(&self.grid, &self.geo, self.valid);
-        if self.scene.friction.is_some() {
-            // Wall area per volume follows the open fractions too.
-            self.wall_density = self.geo.wall_area_density(&self.grid);
-        }
+        // The mapping normalisers and the wall area follow the open fractions.
+        self.refresh_open_fractions();
         if self.packing.is_some() {
             // The links follow the open fractions, which gates may have changed.
             let mut p =

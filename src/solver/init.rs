@@ -2,7 +2,7 @@
 
 use crate::geometry::Geometry;
 use crate::grid::Grid;
-use crate::particles::mapping::{FaceValidity, Lattice, Mapper};
+use crate::particles::mapping::{FaceValidity, Lattice};
 use crate::particles::sampling::DiameterSampler;
 use crate::particles::Parcels;
 use crate::scene::{Basis, ParcelCount, Placement, Scene};
@@ -212,22 +212,24 @@ const NORM_POINTS: usize = 4;
 /// 0.6 fill). Away from solids `N` is the open volume exactly (box domains:
 /// every node), so only nodes near a solid are integrated, by a regular
 /// `NORM_POINTS³` sub-lattice per cell that skips points inside a solid.
-pub fn mapping_norms(grid: &Grid, geo: &Geometry, valid: FaceValidity) -> (Vec<f64>, [Vec<f64>; 3]) {
+pub fn mapping_norms(
+    grid: &Grid,
+    geo: &Geometry,
+    valid: FaceValidity,
+) -> (Vec<f64>, [Vec<f64>; 3]) {
     let vol = grid.cell_volume();
     let mut cell = geo.cell_open.iter().map(|o| o * vol).collect::<Vec<f64>>();
-    let mut face = [0, 1, 2].map(|a| geo.face_open[a].iter().map(|o| o * vol).collect::<Vec<f64>>());
+    let mut face = [0, 1, 2].map(|a| {
+        geo.face_open[a]
+            .iter()
+            .map(|o| o * vol)
+            .collect::<Vec<f64>>()
+    });
     if !geo.any_present() {
         return (cell, face);
     }
     let hmax = grid.h[0].max(grid.h[1]).max(grid.h[2]);
-    let m = Mapper {
-        grid,
-        valid,
-        cell_open: &geo.cell_open,
-        face_open: [&geo.face_open[0], &geo.face_open[1], &geo.face_open[2]],
-        unit_open: [false; 4],
-        inv_h: grid.h.map(|h| 1.0 / h),
-    };
+    let m = super::mapper(grid, geo, valid);
     // Nodes within two cells of a solid are integrated; their sample points
     // come from the cells within four.
     let near = |c: usize, r: f64| geo.wall_clearance[c] < r * hmax;

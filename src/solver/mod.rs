@@ -27,6 +27,10 @@ use std::time::Instant;
 
 pub use init::FillReport;
 
+/// Packing factor of the friction below which it is not computed (it would
+/// change the velocity by less than 1e-12 of the normal-force impulse).
+const FRICTION_FACTOR_MIN: f64 = 1e-12;
+
 /// Smallest θp used to turn the stress gradient into an acceleration.
 const THETA_P_MIN: f64 = 1e-6;
 
@@ -264,11 +268,7 @@ impl Simulation {
             } else {
                 [Vec::new(), Vec::new(), Vec::new()]
             },
-            wall_density: if scene.friction.is_some() {
-                geo.wall_area_density(&grid)
-            } else {
-                Vec::new()
-            },
+            wall_density: Vec::new(),
             exited: Vec::new(),
             old_pos: Vec::new(),
             cell_dep: Deposit::new(nc, 1 + nsp),
@@ -309,7 +309,7 @@ impl Simulation {
                 &sim.geo.face_open,
             ));
         }
-        (sim.cell_norm, sim.face_norm) = init::mapping_norms(&sim.grid, &sim.geo, sim.valid);
+        sim.refresh_open_fractions();
         sim.balance.parcels_injected = sim.parcels.len() as u64;
         sim.balance.mass_injected = sim.solids_mass();
         sim.map_to_grid();
@@ -329,6 +329,16 @@ impl Simulation {
         }
         sim.choose_dt();
         Ok(sim)
+    }
+
+    /// Recomputes what follows from the open fractions (at setup, after a
+    /// gate opens, after a restore): the mapping normalisers and, with
+    /// friction, the wall area per volume.
+    pub(crate) fn refresh_open_fractions(&mut self) {
+        (self.cell_norm, self.face_norm) = init::mapping_norms(&self.grid, &self.geo, self.valid);
+        if self.scene.friction.is_some() {
+            self.wall_density = self.geo.wall_area_density(&self.grid);
+        }
     }
 
     pub fn mapper(&self) -> Mapper<'_> {
@@ -723,7 +733,9 @@ impl Simulation {
     fn parcel_forces(&mut self) {
         let t0 = Instant::now();
         let n = self.parcels.len();
-        let fric = self.scene.friction.filter(|_| self.scene.stress.is_some());
+        // Friction needs a stress (the case reader refuses it without one) and
+        // runs inside the stress branch below.
+        let fric = self.scene.friction;
         if fric.is_some() {
             self.fric_scale.resize(n, 1.0);
         } else {
@@ -1044,10 +1056,7 @@ impl Simulation {
         if !self.geo.update(&self.grid, self.time) {
             return;
         }
-        (self.cell_norm, self.face_norm) = init::mapping_norms(&self.grid, &self.geo, self.valid);
-        if self.scene.friction.is_some() {
-            self.wall_density = self.geo.wall_area_density(&self.grid);
-        }
+        self.refresh_open_fractions();
         // Newly opened faces start with the fluid at rest.
         if let Some(f) = self.fluid.as_mut() {
             for a in 0..3 {
@@ -1111,14 +1120,18 @@ impl Simulation {
     /// cell and face arrays, deposition buffers included).
     pub fn memory_bytes(&self) -> Memory {
         let stress = self.scene.stress.is_some();
-        let friction = self.scene.friction.is_some() && stress;
+        let friction = self.scene.friction.is_some();
         // Store; D′, the non-drag acceleration, the exit flag; crossing monitors'
         // old positions; the trial velocity (with a stress); 1/S (with friction).
         let per_parcel = Parcels::BYTES_PER_PARCEL
             + 8
             + 24
             + 1
-            + if self.monitors.needs_old_positions() { 24 } else { 0 }
+            + if self.monitors.needs_old_positions() {
+                24
+            } else {
+                0
+            }
             + if stress { 24 } else { 0 }
             + if friction { 8 } else { 0 };
         let nsp = self.rho_species.len();
@@ -1189,7 +1202,7 @@ fn friction_update(
     let fr = fi.fr;
     let tp = fi.m.interpolate(Lattice::Cell, fi.theta_p, x);
     let phi = friction::packing_factor(fr, tp, fi.theta_cp);
-    if phi < 1e-12 || dt <= 0.0 {
+    if phi < FRICTION_FACTOR_MIN || dt <= 0.0 {
         return no_friction;
     }
     // Normal force per mass, and the supporting material one cell along −ŝ.
