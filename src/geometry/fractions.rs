@@ -11,7 +11,8 @@
 //! and second-order accurate otherwise. So a cell far from walls costs one
 //! distance evaluation, and a cut cell at most 8³ leaf evaluations (in
 //! practice about 4^depth, the leaves along the surface). Fractions within
-//! [`SNAP`] of 0 or 1 are snapped.
+//! [`SNAP`] of 0 or 1 are snapped. A face is closed where a cell it bounds
+//! has no open volume.
 
 use rayon::prelude::*;
 
@@ -22,6 +23,10 @@ use crate::scene::Vec3;
 pub const CELL_DEPTH: u32 = 3;
 /// Subdivision levels of a cut face: leaves of 1/16 of the face side.
 pub const FACE_DEPTH: u32 = 4;
+
+/// A face leaf whose centre distance is below this fraction of its side
+/// lies in the surface itself (round-off of an exact 0).
+const ON_SURFACE: f64 = 1e-9;
 
 /// Fractions closer than this to 0 or 1 are snapped to it (round-off of
 /// the leaf estimate must not leave a cell 1e-15 open).
@@ -113,6 +118,7 @@ impl Fractions {
                 *open = snap(box_fraction(f, lo, grid.h, CELL_DEPTH, d));
                 *clear = d - hd;
             });
+        let cell_open = &self.cell_open;
         for axis in 0..3 {
             self.face_open[axis]
                 .par_iter_mut()
@@ -133,6 +139,20 @@ impl Fractions {
                         c[a] += 0.5 * size[a];
                     }
                     *open = snap(face_fraction(f, lo, size, axis, FACE_DEPTH, f(c)));
+                    // A face lying on a solid's surface (a gate's top flush
+                    // with a grid plane) comes out half open by the leaf
+                    // rule, but no fluid can pass it into a cell without open
+                    // volume: a face is closed where a cell it bounds is.
+                    let mut below = ijk;
+                    let closed_below = ijk[axis] > 0 && {
+                        below[axis] -= 1;
+                        cell_open[grid.cell(below[0], below[1], below[2])] == 0.0
+                    };
+                    let closed_above = ijk[axis] < grid.n[axis]
+                        && cell_open[grid.cell(ijk[0], ijk[1], ijk[2])] == 0.0;
+                    if closed_below || closed_above {
+                        *open = 0.0;
+                    }
                 });
         }
     }
@@ -140,6 +160,28 @@ impl Fractions {
 
 fn half_diagonal(size: Vec3) -> f64 {
     0.5 * (size[0] * size[0] + size[1] * size[1] + size[2] * size[2]).sqrt()
+}
+
+/// A leaf whose centre (distance `d`) and corners all lie strictly on one
+/// side of the surface: 1 when all open, 0 when all solid, `None` when the
+/// surface may cross it. A plane crossing a box always separates corners, so
+/// this changes nothing at a wall; it matters at a *seam*, where two shapes
+/// carved out of a solid abut and the conservative distance falls to 0
+/// although both sides are open (the leaf rule alone would count such a
+/// leaf half solid: a phantom wall across the seam).
+fn same_side(d: f64, corners: impl Iterator<Item = f64>) -> Option<f64> {
+    let (mut open, mut solid) = (d > 0.0, d < 0.0);
+    for v in corners {
+        open &= v > 0.0;
+        solid &= v < 0.0;
+    }
+    if open {
+        Some(1.0)
+    } else if solid {
+        Some(0.0)
+    } else {
+        None
+    }
 }
 
 /// Open fraction of the box `[lo, lo + size]` whose centre value is `d`.
@@ -152,6 +194,18 @@ fn box_fraction<F: Fn(Vec3) -> f64>(f: &F, lo: Vec3, size: Vec3, depth: u32, d: 
         return 0.0;
     }
     if depth == 0 {
+        let corners = (0..8).map(|k| {
+            let mut p = lo;
+            for a in 0..3 {
+                if k & (1 << a) != 0 {
+                    p[a] += size[a];
+                }
+            }
+            f(p)
+        });
+        if let Some(all) = same_side(d, corners) {
+            return all;
+        }
         let s = (size[0] * size[1] * size[2]).cbrt();
         return (0.5 + d / s).clamp(0.0, 1.0);
     }
@@ -190,7 +244,35 @@ fn face_fraction<F: Fn(Vec3) -> f64>(
     }
     let (b, c) = ((axis + 1) % 3, (axis + 2) % 3);
     if depth == 0 {
+        let corners = (0..4).map(|k| {
+            let mut p = lo;
+            if k & 1 != 0 {
+                p[b] += size[b];
+            }
+            if k & 2 != 0 {
+                p[c] += size[c];
+            }
+            f(p)
+        });
+        if let Some(all) = same_side(d, corners) {
+            return all;
+        }
         let s = (size[b] * size[c]).sqrt();
+        if d.abs() <= ON_SURFACE * s {
+            // The leaf lies in the surface (a flush wall or a seam on a grid
+            // plane): the two sides decide.
+            let mut p = lo;
+            p[b] += 0.5 * size[b];
+            p[c] += 0.5 * size[c];
+            let (mut above, mut below) = (p, p);
+            above[axis] += 0.25 * s;
+            below[axis] -= 0.25 * s;
+            return match (f(above) > 0.0, f(below) > 0.0) {
+                (true, true) => 1.0,
+                (false, false) => 0.0,
+                _ => 0.5,
+            };
+        }
         return (0.5 + d / s).clamp(0.0, 1.0);
     }
     let mut half = size;

@@ -614,3 +614,84 @@ fn nearest_wall_within_a_radius() {
     // Nothing that close.
     assert!(geo.wall_nearby([0.1, 0.1, 0.5], 0.05).is_none());
 }
+
+/// A cavity carved as two cylinders of the same radius standing on each
+/// other: their common face (a *seam*, z = 0.5, on a grid plane) is open
+/// space, though the union's conservative distance is 0 there. Reference:
+/// the cavity is one cylinder of radius 0.3 from z = 0.1 to 0.9, so every
+/// cell and face inside it is fully open, and a parcel falling straight
+/// down the axis must pass the seam without a bounce.
+#[test]
+fn a_seam_between_carved_shapes_is_neither_a_wall_nor_a_partly_solid_cell() {
+    let c = |z: f64| [0.5, 0.5, z];
+    let cavity = Shape::Difference {
+        base: Box::new(Shape::Box {
+            min: [0.0; 3],
+            max: [1.0; 3],
+        }),
+        minus: vec![
+            Shape::Cylinder {
+                start: c(0.1),
+                end: c(0.5),
+                radius: 0.3,
+            },
+            Shape::Cylinder {
+                start: c(0.5),
+                end: c(0.9),
+                radius: 0.3,
+            },
+        ],
+    };
+    let (g, geo) = geo_with(1.0, 8, vec![cavity]);
+    assert!(
+        geo.solid_distance(c(0.5)) <= 0.0,
+        "the seam this test is about"
+    );
+    // Cells (3..5, 3..5, 3..5) straddle or touch the seam well inside the
+    // cavity: fully open, and so are the faces on the seam plane.
+    for k in 3..5 {
+        for j in 3..5 {
+            for i in 3..5 {
+                assert_eq!(geo.cell_open[g.cell(i, j, k)], 1.0, "cell {i} {j} {k}");
+                assert_eq!(geo.face_open[2][g.face(2, i, j, 4)], 1.0, "face {i} {j}");
+            }
+        }
+    }
+    // Straight down the axis, and slightly off vertical: no bounce at the
+    // seam, the parcel reaches the cavity floor region below it.
+    for v0 in [[0.0, 0.0, -1.0], [1e-3, 0.0, -1.0], [0.05, -0.02, -1.0]] {
+        let mut x = c(0.8);
+        let mut v = v0;
+        for _ in 0..50 {
+            geo.move_parcel(&mut x, &mut v, 0.01, 0.3, 0.9);
+            assert!(geo.is_open(x), "{x:?}");
+        }
+        assert!(x[2] > 0.1 && x[2] < 0.31, "stopped at {x:?} (v0 {v0:?})");
+        assert!(v[2] < -0.99 * (-v0[2]), "slowed at the seam: {v:?}");
+    }
+}
+
+/// A solid block whose top is flush with a grid plane (z = 0.5, like a gate
+/// plug's top): the faces on that plane above the block would come out half
+/// open by the leaf rule; no fluid can enter the block's closed cells through
+/// them, so they are closed. Faces on the same plane beside the block stay
+/// open.
+#[test]
+fn a_face_flush_with_a_solid_top_is_closed() {
+    let block = Shape::Box {
+        min: [0.25, 0.25, 0.0],
+        max: [0.75, 0.75, 0.5],
+    };
+    let (g, geo) = geo_with(1.0, 4, vec![block]);
+    for j in 0..4 {
+        for i in 0..4 {
+            let inside = (1..3).contains(&i) && (1..3).contains(&j);
+            assert_eq!(
+                geo.cell_open[g.cell(i, j, 1)],
+                if inside { 0.0 } else { 1.0 }
+            );
+            let want = if inside { 0.0 } else { 1.0 };
+            assert_eq!(geo.face_open[2][g.face(2, i, j, 2)], want, "face {i} {j}");
+        }
+    }
+}

@@ -18,7 +18,9 @@
 //!    entry point to within the contact skin; a sample within the skin whose
 //!    distance is falling is a contact if the surface normal faces the motion.
 //!    Contacts reflect the velocity (normal restitution `en`, tangential
-//!    retention `et`). Steps of d can never cross a surface (d is a lower
+//!    retention `et`). A *seam* — where two shapes carved out of a solid
+//!    abut, the distance touches 0 with open space on both sides — is not a
+//!    contact: the test probes for solid just behind the surface. Steps of d can never cross a surface (d is a lower
 //!    bound); steps of δ > d can only cross solids thinner than δ along the
 //!    path.
 //!
@@ -50,6 +52,9 @@ const MAX_EVENTS: usize = 16;
 const MAX_SAMPLES: usize = 100_000;
 /// |v·n| / |v| below which a parcel in the skin is sliding, not approaching.
 const GRAZING: f64 = 1e-9;
+/// How many contact skins behind a surface point the seam test probes for
+/// solid (solids thinner than this along a path are stepped over).
+const PROBE_SKINS: f64 = 4.0;
 
 #[inline]
 fn along(x: Vec3, v: Vec3, t: f64) -> Vec3 {
@@ -338,6 +343,19 @@ impl Geometry {
         }
     }
 
+    /// Whether the point `p`, at distance `d` within the skin, lies on a
+    /// seam rather than on a wall. Where two shapes carved out of a solid
+    /// abut (a cylinder standing on a cone), the union's conservative
+    /// distance falls to 0 on their common face although the space on both
+    /// sides is open. A real wall has solid just behind the surface:
+    /// `PROBE_SKINS` skins against the normal the distance is negative. A
+    /// wrongly skipped wall is still caught: the path then enters the solid
+    /// and that entry is a contact.
+    fn is_seam(&self, p: Vec3, d: f64, n: Vec3) -> bool {
+        let s = PROBE_SKINS * self.skin + d;
+        self.solid_distance([p[0] - s * n[0], p[1] - s * n[1], p[2] - s * n[2]]) > 0.0
+    }
+
     /// Traces the segment `x + v t`, `t ∈ [0, t_end]`, from the open point
     /// `x` whose distance `d_x` (and normal `n_x`, if known) are given.
     fn march(
@@ -362,6 +380,21 @@ impl Geometry {
             };
             if d <= 0.0 {
                 let (tc, dc) = self.bisect(x, v, speed, (t_open, d_open), t);
+                // A seam: the path touches d = 0 and is open again just
+                // beyond (see `is_seam`). Step over it; a move never ends on
+                // the seam itself.
+                let beyond = t + PROBE_SKINS * self.skin / speed;
+                let d_beyond = self.solid_distance(along(x, v, beyond));
+                if d > -self.skin && d_beyond > 0.0 {
+                    if t >= t_end {
+                        return March::Stalled { t: tc };
+                    }
+                    t_open = beyond;
+                    d_open = d_beyond;
+                    d_prev = f64::INFINITY;
+                    t = (beyond + self.min_step / speed).min(t_end);
+                    continue;
+                }
                 let n = self.normal_at(along(x, v, tc), dc);
                 return March::Contact {
                     t: tc,
@@ -377,7 +410,7 @@ impl Geometry {
                     (0, Some(n)) => n,
                     _ => self.normal_at(p, d),
                 };
-                if dot(v, n) < -GRAZING * speed {
+                if dot(v, n) < -GRAZING * speed && !self.is_seam(p, d, n) {
                     return March::Contact {
                         t,
                         d,
