@@ -297,6 +297,12 @@ impl Geometry {
             .collect()
     }
 
+    /// Per axis and side: whether parcels leave the domain through that face
+    /// (neither a wall they bounce off nor periodic).
+    pub fn parcel_outlets(&self) -> [[bool; 2]; 3] {
+        [0, 1, 2].map(|a| [0, 1].map(|s| !self.periodic[a] && !self.parcel_wall[a][s]))
+    }
+
     /// Is `x` in the open part of the domain (inside the box, outside every solid)?
     pub fn is_open(&self, x: Vec3) -> bool {
         (0..3).all(|a| x[a] >= self.lo[a] && x[a] <= self.hi[a]) && self.solid_distance(x) > 0.0

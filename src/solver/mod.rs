@@ -307,6 +307,7 @@ impl Simulation {
                 &sim.grid,
                 &sim.geo.cell_open,
                 &sim.geo.face_open,
+                sim.geo.parcel_outlets(),
             ));
         }
         sim.refresh_open_fractions();
@@ -530,12 +531,23 @@ impl Simulation {
             let n = grid.n[a];
             let h = grid.h[a];
             let periodic = grid.periodic[a];
+            let outlet = self.geo.parcel_outlets()[a];
             self.stress_grad[a]
                 .par_iter_mut()
                 .enumerate()
                 .for_each(|(f, sg)| {
                     let ijk = grid.face_ijk(a, f);
                     let i = ijk[a];
+                    // An outlet parcels leave through: stress free outside
+                    // (τ = 0 one cell out, as in the implicit solve).
+                    if (i == 0 && outlet[0]) || (i == n && outlet[1]) {
+                        let mut c = ijk;
+                        c[a] = if i == 0 { 0 } else { n - 1 };
+                        let tc = tau[grid.cell(c[0], c[1], c[2])];
+                        let g = if i == 0 { tc / h } else { -tc / h };
+                        *sg = g / tpf[f].max(THETA_P_MIN);
+                        return;
+                    }
                     let (lo, hi) = if i > 0 && i < n {
                         let mut l = ijk;
                         l[a] -= 1;
@@ -1079,6 +1091,7 @@ impl Simulation {
                 &self.grid,
                 &self.geo.cell_open,
                 &self.geo.face_open,
+                self.geo.parcel_outlets(),
             ));
         }
         let dt = self.dt;

@@ -21,7 +21,11 @@
 //! open_c (θ̂_c − θ*_c) + Σ_faces w_f (τ(θ̂_c) − τ(θ̂_nb)) = 0,   w_f = fo_f Δt² M_f / h_a²
 //! ```
 //!
-//! (no flux through walls and outlets). It is solved by Newton's method in τ
+//! (no flux through walls; at an outlet that parcels leave through, the
+//! material outside is taken as stress free, `τ = 0` one cell out, and θ*
+//! counts the solids leaving — otherwise the outlet would hold the material
+//! above it like a floor: a hopper's discharge tube packed solid and jammed).
+//! It is solved by Newton's method in τ
 //! (`θ(τ)` is concave, so after the first step the iterates approach the root
 //! from below and never overshoot it), each Newton system
 //! `(open/τ'(θ) + L) δτ = −F` being symmetric positive definite and solved by
@@ -75,6 +79,11 @@ struct Link {
 pub struct Packing {
     /// Six links per cell (None: wall, outlet, or solid).
     links: Vec<[Option<Link>; 6]>,
+    /// Per cell: the sides (bit `2a + side`) on a domain face that parcels
+    /// leave through.
+    outlets: Vec<u8>,
+    /// Per cell: Σ of the outlet faces' coefficients w_f [1/Pa] (ghost τ = 0).
+    ghost_w: Vec<f64>,
     face_offset: [usize; 3],
     /// Face coefficients w_f [1/Pa], all axes back to back.
     w: Vec<f64>,
@@ -96,10 +105,18 @@ pub struct Packing {
 }
 
 impl Packing {
-    pub fn new(grid: &Grid, cell_open: &[f64], face_open: &[Vec<f64>; 3]) -> Self {
+    /// `outlet[a][side]`: parcels leave through that domain face (not a
+    /// wall, not periodic).
+    pub fn new(
+        grid: &Grid,
+        cell_open: &[f64],
+        face_open: &[Vec<f64>; 3],
+        outlet: [[bool; 2]; 3],
+    ) -> Self {
         let nc = grid.ncells();
         let face_offset = [0, grid.nfaces(0), grid.nfaces(0) + grid.nfaces(1)];
         let mut links = vec![[None; 6]; nc];
+        let mut outlets = vec![0u8; nc];
         for (c, l) in links.iter_mut().enumerate() {
             if cell_open[c] <= 0.0 {
                 continue;
@@ -108,6 +125,18 @@ impl Packing {
             for a in 0..3 {
                 let n = grid.n[a];
                 for side in 0..2 {
+                    let on_face = if side == 0 {
+                        ijk[a] == 0
+                    } else {
+                        ijk[a] + 1 == n
+                    };
+                    if on_face && outlet[a][side] && !grid.periodic[a] {
+                        let mut fi = ijk;
+                        fi[a] += side;
+                        if face_open[a][grid.face(a, fi[0], fi[1], fi[2])] > 0.0 {
+                            outlets[c] |= 1 << (2 * a + side);
+                        }
+                    }
                     let (nb, face) = if side == 0 {
                         if ijk[a] > 0 {
                             let mut t = ijk;
@@ -147,6 +176,8 @@ impl Packing {
         let nf = face_offset[2] + grid.nfaces(2);
         Packing {
             links,
+            outlets,
+            ghost_w: vec![0.0; nc],
             face_offset,
             w: vec![0.0; nf],
             theta_star: vec![0.0; nc],
@@ -175,7 +206,7 @@ impl Packing {
         solids_vel: &[Vec<f64>; 3],
         dt: f64,
     ) {
-        let links = &self.links;
+        let (links, outlets) = (&self.links, &self.outlets);
         let off = self.face_offset;
         self.theta_star
             .par_iter_mut()
@@ -186,14 +217,27 @@ impl Packing {
                     return;
                 }
                 let mut div = 0.0;
+                let ijk = grid.cell_ijk(c);
                 for a in 0..3 {
                     for side in 0..2 {
-                        if let Some(l) = links[c][2 * a + side] {
-                            let f = l.face as usize - off[a];
-                            let flux = face_open[a][f] * theta_pf[a][f] * solids_vel[a][f];
-                            // Outward flux: + on the high face, − on the low face.
-                            div += if side == 1 { flux } else { -flux } / grid.h[a];
-                        }
+                        let f = if let Some(l) = links[c][2 * a + side] {
+                            l.face as usize - off[a]
+                        } else if outlets[c] & (1 << (2 * a + side)) != 0 {
+                            let mut fi = ijk;
+                            fi[a] += side;
+                            grid.face(a, fi[0], fi[1], fi[2])
+                        } else {
+                            continue;
+                        };
+                        let flux = face_open[a][f] * theta_pf[a][f] * solids_vel[a][f];
+                        // Outward flux: + on the high face, − on the low face;
+                        // nothing comes in through an outlet.
+                        let out = if side == 1 { flux } else { -flux };
+                        div += if links[c][2 * a + side].is_some() {
+                            out
+                        } else {
+                            out.max(0.0)
+                        } / grid.h[a];
                     }
                 }
                 *ts = (theta_p[c] - dt * div / cell_open[c]).clamp(0.0, 1.0 - 1e-9);
@@ -244,6 +288,27 @@ impl Packing {
                 }
             }
         }
+        {
+            let (outlets, ghost_w) = (&self.outlets, &mut self.ghost_w);
+            ghost_w.par_iter_mut().enumerate().for_each(|(c, gw)| {
+                *gw = 0.0;
+                if outlets[c] == 0 {
+                    return;
+                }
+                let ijk = grid.cell_ijk(c);
+                for a in 0..3 {
+                    for side in 0..2 {
+                        if outlets[c] & (1 << (2 * a + side)) != 0 {
+                            let mut fi = ijk;
+                            fi[a] += side;
+                            let f = grid.face(a, fi[0], fi[1], fi[2]);
+                            *gw +=
+                                face_open[a][f] * dt * dt * mobility[c] / (grid.h[a] * grid.h[a]);
+                        }
+                    }
+                }
+            });
+        }
         for it in 1..=NEWTON_MAX_ITERATIONS {
             // Residual and the Jacobian's diagonal term open/τ'.
             let worst = self.residual(cell_open);
@@ -290,12 +355,13 @@ impl Packing {
             &self.theta_star,
             &self.active,
         );
+        let gw = &self.ghost_w;
         self.res.par_iter_mut().enumerate().for_each(|(c, r)| {
             if !active[c] {
                 *r = 0.0;
                 return;
             }
-            let mut f = cell_open[c] * (theta[c] - ts[c]);
+            let mut f = cell_open[c] * (theta[c] - ts[c]) + gw[c] * tau[c];
             for l in links[c].iter().flatten() {
                 f += w[l.face as usize] * (tau[c] - tau[l.cell as usize]);
             }
@@ -312,6 +378,7 @@ impl Packing {
     fn apply(
         links: &[[Option<Link>; 6]],
         w: &[f64],
+        gw: &[f64],
         diag: &[f64],
         active: &[bool],
         x: &[f64],
@@ -325,7 +392,7 @@ impl Packing {
                     *yc = 0.0;
                     return;
                 }
-                let mut acc = diag[c] * x[c];
+                let mut acc = (diag[c] + gw[c]) * x[c];
                 for l in links[c].iter().flatten() {
                     let nb = l.cell as usize;
                     let xn = if active[nb] { x[nb] } else { 0.0 };
@@ -340,13 +407,14 @@ impl Packing {
     /// iteration computes it afresh).
     fn cg(&mut self) -> usize {
         let (links, w, diag, active) = (&self.links, &self.w, &self.diag, &self.active);
+        let gw = &self.ghost_w;
         // Preconditioner: the inverse of the operator's diagonal.
         self.inv_pre
             .par_iter_mut()
             .with_min_len(MIN_LEN)
             .enumerate()
             .for_each(|(c, p)| {
-                let mut d = diag[c];
+                let mut d = diag[c] + gw[c];
                 for l in links[c].iter().flatten() {
                     d += w[l.face as usize];
                 }
@@ -358,7 +426,7 @@ impl Packing {
             .for_each(|f| *f = -*f);
         let inv = &self.inv_pre;
         let out = pcg(
-            |s, q| Self::apply(links, w, diag, active, s, q),
+            |s, q| Self::apply(links, w, gw, diag, active, s, q),
             |r, z| {
                 z.par_iter_mut()
                     .with_min_len(MIN_LEN)
@@ -384,6 +452,8 @@ impl Packing {
         // Destructured so that a new field cannot be forgotten here.
         let Packing {
             links: _,
+            outlets: _,
+            ghost_w: _,
             face_offset: _,
             w: _,
             theta_star,
@@ -458,7 +528,7 @@ mod tests {
     fn over_packed_column_relaxes_and_conserves_volume() {
         let (g, open, fo) = column(8);
         let st = spec();
-        let mut pk = Packing::new(&g, &open, &fo);
+        let mut pk = Packing::new(&g, &open, &fo, [[false; 2]; 3]);
         let theta0 = [0.7, 0.65, 0.55, 0.4, 0.1, 0.05, 0.02, 0.01];
         pk.theta_star.copy_from_slice(&theta0);
         let mob = vec![1.0 / 2500.0; 8];
@@ -476,12 +546,55 @@ mod tests {
         }
     }
 
+    /// An outlet below a packed column does not hold it: the solids that the
+    /// face flux carries out leave θ* (exact bookkeeping: the predicted
+    /// volume is the old one minus Δt × the outflow), and the stress pushes
+    /// material out through the outlet (ghost τ = 0), so the solved column
+    /// holds less than θ* and its bottom stress is below that of the same
+    /// column on a wall. Reference: the discrete equation of the module
+    /// documentation with the ghost term; a wall keeps the volume (previous
+    /// test).
+    #[test]
+    fn an_outlet_lets_a_packed_column_out() {
+        let (g, open, fo) = column(4);
+        let st = spec();
+        let mut tpf = [vec![0.0; 4], vec![0.0; 4], vec![0.0; g.nfaces(2)]];
+        let mut us = tpf.clone();
+        tpf[2].iter_mut().for_each(|t| *t = 0.59);
+        us[2].iter_mut().for_each(|u| *u = -0.1);
+        let tp = [0.59, 0.59, 0.59, 0.3];
+        let dt = 1e-3;
+        let mob = vec![1.0 / 2500.0; 4];
+        let mut outlet = [[false; 2]; 3];
+        outlet[2][0] = true;
+        let mut wall = Packing::new(&g, &open, &fo, [[false; 2]; 3]);
+        let mut out = Packing::new(&g, &open, &fo, outlet);
+        for pk in [&mut wall, &mut out] {
+            pk.predict(&g, &open, &fo, &tp, &tpf, &us, dt);
+            pk.solve(&g, &open, &fo, &mob, dt, &st);
+            assert!(pk.last_residual <= NEWTON_TOLERANCE, "{}", pk.last_residual);
+        }
+        let sum = |v: &[f64]| v.iter().sum::<f64>();
+        // θ*: the wall keeps the volume; the outlet loses Δt θpf |u| / h.
+        approx::assert_relative_eq!(sum(&wall.theta_star), sum(&tp), max_relative = 1e-12);
+        let lost = dt * 0.59 * 0.1 / g.h[2];
+        approx::assert_relative_eq!(sum(&out.theta_star), sum(&tp) - lost, max_relative = 1e-12);
+        // The solve pushes more out through the outlet, and never in.
+        assert!(sum(&out.theta) < sum(&out.theta_star));
+        assert!(
+            out.tau[0] < wall.tau[0],
+            "{} vs {}",
+            out.tau[0],
+            wall.tau[0]
+        );
+    }
+
     /// With no dense cell the solve does nothing: τ = τ(θ*).
     #[test]
     fn dilute_cells_are_left_alone() {
         let (g, open, fo) = column(4);
         let st = spec();
-        let mut pk = Packing::new(&g, &open, &fo);
+        let mut pk = Packing::new(&g, &open, &fo, [[false; 2]; 3]);
         pk.theta_star.copy_from_slice(&[0.05, 0.02, 0.0, 0.01]);
         pk.solve(&g, &open, &fo, &[1e-3; 4], 1e-3, &st);
         assert_eq!(pk.last_newton, 0);
@@ -492,7 +605,7 @@ mod tests {
     #[test]
     fn prediction_is_conservative() {
         let (g, open, fo) = column(4);
-        let mut pk = Packing::new(&g, &open, &fo);
+        let mut pk = Packing::new(&g, &open, &fo, [[false; 2]; 3]);
         let tp = [0.5, 0.5, 0.2, 0.0];
         let mut tpf = [vec![0.0; 4], vec![0.0; 4], vec![0.0; g.nfaces(2)]];
         let mut us = tpf.clone();
