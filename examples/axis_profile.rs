@@ -1,7 +1,7 @@
 //! Prints, for a case, the vertical profile of one column of cells (by
 //! default the one at the domain's x–y centre) at chosen steps: cell open
-//! fraction, θp, τp, fluid pressure and its excess over the boundary value
-//! at the bottom, fluid and mean solids velocity at the cell's lower face.
+//! fraction, θp, τp, fluid pressure, fluid and mean solids velocity at the
+//! cell's lower face, and the rms speed of all parcels in the cell's layer.
 //! A developer's tool for finding where a run goes wrong.
 //!
 //! `cargo run --release --example axis_profile -- CASE STEP[,STEP..] [I J]`
@@ -37,7 +37,13 @@ fn main() {
             "# step {} t {:.5} dt {:.3e} column ({i}, {j})",
             sim.steps, sim.time, sim.dt
         );
-        println!("k z open theta_p tau p uf_z us_z");
+        println!("k z open theta_p tau p uf_z us_z rms_up_layer");
+        let mut layer = vec![(0.0f64, 0usize); n[2]];
+        for (x, v) in sim.parcels.pos.iter().zip(&sim.parcels.vel) {
+            let k = sim.grid.locate(*x)[2];
+            layer[k].0 += v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+            layer[k].1 += 1;
+        }
         for k in (0..n[2]).rev() {
             let c = g.cell(i, j, k);
             let f = g.face(2, i, j, k);
@@ -46,14 +52,15 @@ fn main() {
                 None => (0.0, 0.0),
             };
             println!(
-                "{k:3} {:.5} {:.3} {:.4} {:9.3e} {:9.3e} {:9.2e} {:9.2e}",
+                "{k:3} {:.5} {:.3} {:.4} {:9.3e} {:9.3e} {:9.2e} {:9.2e} {:9.2e}",
                 g.origin[2] + (k as f64 + 0.5) * g.h[2],
                 sim.geo.cell_open[c],
                 sim.theta_p[c],
                 sim.tau[c],
                 p,
                 u,
-                sim.solids_vel[2][f]
+                sim.solids_vel[2][f],
+                (layer[k].0 / layer[k].1.max(1) as f64).sqrt()
             );
         }
     }

@@ -87,3 +87,50 @@ fn packed_bed_stays_put_and_stress_carries_buoyant_weight() {
     assert!(drift < 0.01 * d, "bed drifts: {drift:e} m");
     assert_mass_balance(&sim);
 }
+
+/// A bed of the hopper's sand in air (cases/ci_sand_bed_air.toml) comes
+/// exactly to rest with friction on, and the air in it is then a
+/// hydrostatic column of *air*. References: method.md E13 (static friction
+/// holds a resting deposit; it removes the jitter of the stiff stress at
+/// close pack) and targets.md ("Hopper discharge": before the orifice opens
+/// the gas pressure is ρf g z of air, not a sand head), with ρf = 1.2 kg/m³
+/// and the top outlet at 0 Pa.
+#[test]
+fn sand_bed_in_air_comes_to_rest_and_the_air_is_hydrostatic() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/ci_sand_bed_air.toml");
+    let (scene, _) = cpfd::case::load_case(&path).unwrap();
+    let mut sim = Simulation::new(&scene).unwrap();
+    let mass0 = sim.solids_mass();
+    run_until(&mut sim, 0.5, |_| {});
+    let mut vmax: f64 = 0.0;
+    run_until(&mut sim, 0.6, |sim| {
+        for v in &sim.parcels.vel {
+            vmax = vmax.max((v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt());
+        }
+    });
+    let g = &sim.grid;
+    let top = g.origin[2] + g.n[2] as f64 * g.h[2];
+    let rho_f = scene.fluid.unwrap().density;
+    let p = &sim.fluid.as_ref().unwrap().p;
+    let mut worst: f64 = 0.0;
+    for k in 0..g.n[2] {
+        for j in 0..g.n[1] {
+            for i in 0..g.n[0] {
+                let z = g.origin[2] + (k as f64 + 0.5) * g.h[2];
+                let hydro = rho_f * G * (top - z);
+                worst = worst.max((p[g.cell(i, j, k)] - hydro).abs() / hydro);
+            }
+        }
+    }
+    eprintln!(
+        "largest parcel speed over 0.5–0.6 s {vmax:.2e} m/s; largest air-pressure error {:.2e} %",
+        100.0 * worst
+    );
+    assert_eq!(sim.solids_mass(), mass0);
+    assert!(vmax < 1e-6, "the bed still moves: {vmax:e} m/s");
+    assert!(
+        worst < 1e-3,
+        "air pressure off the air column by {:.3} %",
+        100.0 * worst
+    );
+}

@@ -26,7 +26,13 @@
 //!   `c(w) = cd + (cs − cd) exp(−w / w_slip)` (the wall coefficient in the
 //!   same ratio).
 //! * **Only near close pack.** Both terms are multiplied by
-//!   `exp(−max(θcp − θp, 0) / δθ)`; away from close pack `FS → 0`.
+//!   `exp(−max(θcp − θp, 0) / δθ)`; away from close pack `FS → 0`. θp is
+//!   the larger of the parcel's own (interpolated) and that of its support
+//!   (at the reference point): a grain resting on a packed bed rubs on it
+//!   even where its own cell is half empty. With the parcel's own θp alone,
+//!   the grains of a bed's free surface never stopped (mm/s), the bed's
+//!   bottom layer jittered, and the air they pumped put the gas pressure in
+//!   the bed off the air column by tens of per cent.
 //! * **Coulomb, implicitly.** The friction impulse over a step is at most
 //!   `Δt · capacity`; it is applied as an exact Coulomb return map on the
 //!   trial velocity of the implicit update E6 (see [`return_ratio`]): a

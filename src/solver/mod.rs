@@ -1213,14 +1213,13 @@ fn friction_update(
 ) -> (f64, f64) {
     let no_friction = (dp / (1.0 + dt * dp), 1.0);
     let fr = fi.fr;
-    let tp = fi.m.interpolate(Lattice::Cell, fi.theta_p, x);
-    let phi = friction::packing_factor(fr, tp, fi.theta_cp);
-    if phi < FRICTION_FACTOR_MIN || dt <= 0.0 {
+    if dt <= 0.0 {
         return no_friction;
     }
     // Normal force per mass, and the supporting material one cell along −ŝ.
     let fnorm = (s[0] * s[0] + s[1] * s[1] + s[2] * s[2]).sqrt();
     let mut u_ref = [0.0; 3];
+    let mut tp = fi.m.interpolate(Lattice::Cell, fi.theta_p, x);
     if fnorm > 0.0 {
         let xr = [0, 1, 2].map(|a| x[a] - fi.hmin * s[a] / fnorm);
         let inside = (0..3).all(|a| {
@@ -1231,7 +1230,15 @@ fn friction_update(
             for a in 0..3 {
                 u_ref[a] = fi.m.interpolate(Lattice::Face(a), &fi.usol[a], xr);
             }
+            // Friction is with the supporting material: a grain resting on a
+            // packed bed rubs on it even where its own cell is half empty
+            // (the bed's free surface).
+            tp = tp.max(fi.m.interpolate(Lattice::Cell, fi.theta_p, xr));
         }
+    }
+    let phi = friction::packing_factor(fr, tp, fi.theta_cp);
+    if phi < FRICTION_FACTOR_MIN {
+        return no_friction;
     }
     // Wall friction in the parcel's cell: μw K τ × wall area per open volume, per solids mass.
     let c = cell_of(fi.grid, x);
