@@ -163,7 +163,19 @@ fn run(
     let start = Instant::now();
     let mut last_log = Instant::now();
     let mut last_fraction = 0.0;
+    // Each Δt limit that clamps a step far below `time.max_dt` is reported once.
+    let mut warned = Vec::new();
     let mut progress = |sim: &Simulation| {
+        if !warned.contains(&sim.dt_limit) {
+            if let Some(w) = sim.dt_clamp_warning() {
+                warned.push(sim.dt_limit);
+                let line = format!("cpfd: warning: {w}");
+                match &bar {
+                    Some(b) => b.println(line),
+                    None => eprintln!("{line}"),
+                }
+            }
+        }
         let frac = (sim.time / end).clamp(0.0, 1.0);
         if let Some(b) = &bar {
             b.set_position((frac * 1e6) as u64);
@@ -339,6 +351,9 @@ fn check(case: PathBuf) -> ExitCode {
         "first time step: {:.4e} s, limited by {}",
         sim.dt, sim.dt_limit
     );
+    if let Some(w) = sim.dt_clamp_warning() {
+        eprintln!("cpfd: warning: {w}");
+    }
     let mem = sim.memory_bytes();
     println!(
         "memory estimate: {:.1} MiB ({} B per parcel, {} B per cell)",

@@ -274,3 +274,54 @@ fn export_stl_writes_closed_surfaces_that_read_back() {
         .unwrap();
     assert_eq!(o.status.code(), Some(2));
 }
+
+/// A `time.max_dt` far above the stable step (100 s in
+/// `ci_settling_short.toml`, whose stable step at rest is the viscous limit
+/// h²/(12 ν) ≈ 2 s for its 5 mm cells in water) is clamped, and both
+/// `check` and `run` say which limit clamped it; with the case's own 1 ms
+/// neither warns. Reference: `Simulation::dt_clamp_warning` (a clamp by 10×
+/// or more).
+#[test]
+fn dt_far_above_the_stable_one_is_reported_with_its_limit() {
+    let _serial = common::cli::serial();
+    let tmp = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(root().join("cases/ci_settling_short.toml")).unwrap();
+    let big = text.replace("max_dt = \"1 ms\"", "max_dt = \"100 s\"");
+    assert_ne!(big, text, "ci_settling_short.toml changed: adapt the test");
+    // 2.5 s: the first step is clamped by the viscous limit (`check` says
+    // so), the next ones by the CFL limits (`run` says so).
+    let case = tmp.path().join("big_dt.toml");
+    std::fs::write(&case, big.replace("end = \"1 s\"", "end = \"2.5 s\"")).unwrap();
+    let o = common::cli::cpfd()
+        .arg("check")
+        .arg(&case)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("warning: time.max_dt = 1.0000e2 s")
+            && err.contains("explicit viscous stability limit"),
+        "check:\n{err}"
+    );
+    let o = common::cli::cpfd()
+        .arg("run")
+        .arg(&case)
+        .arg("--out")
+        .arg(tmp.path().join("run"))
+        .arg("--quiet")
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("warning: time.max_dt") && err.contains("CFL limit (time.cfl_"),
+        "run:\n{err}"
+    );
+    let o = common::cli::cpfd()
+        .arg("check")
+        .arg(root().join("cases/ci_settling_short.toml"))
+        .output()
+        .unwrap();
+    assert!(!String::from_utf8_lossy(&o.stderr).contains("warning"));
+}

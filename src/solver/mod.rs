@@ -10,6 +10,7 @@
 //!    with wall interaction and open boundaries.
 
 mod checkpoint;
+mod dt_warning;
 pub mod init;
 pub mod monitors;
 pub mod packing;
@@ -25,6 +26,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 use std::time::Instant;
 
+pub use dt_warning::DT_CLAMP_WARN_FACTOR;
 pub use init::FillReport;
 
 /// Packing factor of the friction below which it is not computed (it would
