@@ -416,7 +416,10 @@ impl Simulation {
         for s in self.theta_p_species.iter_mut() {
             scale(s);
         }
-        for a in 0..3 {
+        // The face solids fraction and velocity serve the fluid and the
+        // stress (and friction, which needs the stress) only.
+        let faces = self.fluid.is_some() || self.scene.stress.is_some();
+        for a in (0..3).filter(|_| faces) {
             let mut dep = std::mem::take(&mut self.face_dep[a]);
             let m = mapper(&self.grid, &self.geo, self.valid);
             let p = &self.parcels;

@@ -177,8 +177,14 @@ impl MonitorState {
 
 impl super::Simulation {
     /// Appends the current monitor values (matching [`MonitorState::columns`]) to `out`.
+    /// Timed in the `monitors` stage; without monitors nothing runs.
     pub fn sample_monitors(&mut self, out: &mut Vec<f64>) {
         out.clear();
+        if self.monitors.specs.is_empty() {
+            self.monitors.last_time = self.time;
+            return;
+        }
+        let t0 = std::time::Instant::now();
         let dt_sample = self.time - self.monitors.last_time;
         let p = &self.parcels;
         for (m, (_, kind)) in self.monitors.specs.iter().enumerate() {
@@ -270,5 +276,6 @@ impl super::Simulation {
             .last_cumulative
             .copy_from_slice(&self.monitors.cumulative);
         self.monitors.last_time = self.time;
+        self.timers.monitors += t0.elapsed().as_secs_f64();
     }
 }
