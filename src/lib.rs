@@ -12,6 +12,7 @@ pub mod grid;
 pub mod io;
 pub mod models;
 pub mod particles;
+pub mod presets;
 pub mod scene;
 pub mod solver;
 pub mod state;

@@ -8,6 +8,7 @@ use cpfd::case::units::{parse_quantity, Dimension};
 use cpfd::driver::{self, RunError, RunOptions};
 use cpfd::geometry::triangulate::{wall_surfaces, ExportSpec};
 use cpfd::io::{write_stl, StlFormat};
+use cpfd::presets::Resolution;
 use cpfd::scene::{Boundary, Hindrance, Scene};
 use cpfd::solver::{SetupError, Simulation};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -264,7 +265,7 @@ fn check(case: PathBuf) -> ExitCode {
         Ok(v) => v,
         Err(c) => return c,
     };
-    let sim = match Simulation::new(&scene) {
+    let mut sim = match Simulation::new(&scene) {
         Ok(s) => s,
         Err(e) => {
             eprintln!("error: {}", setup_error(&case, &text, &e));
@@ -360,6 +361,19 @@ fn check(case: PathBuf) -> ExitCode {
         mem.total() as f64 / (1024.0 * 1024.0),
         mem.per_parcel,
         mem.per_cell
+    );
+    let r = Resolution::of(&mut sim);
+    let (p, d) = r.closest();
+    println!(
+        "accuracy preset: closest to \"{}\" ({:.0} cells along the longest axis, {:.1} parcels per occupied cell; the preset {:.0} and {:.0}; {:.2} octaves away; max_dt {:.3} × the solver's stable step at the start, the presets' {:.0}); see docs/accuracy-vs-cost.md",
+        p.name,
+        r.cells_longest,
+        r.parcels_per_cell,
+        p.cells_longest,
+        p.parcels_per_cell,
+        d,
+        r.dt_fraction,
+        p.dt_fraction
     );
     ExitCode::SUCCESS
 }

@@ -103,6 +103,7 @@ fn check_prints_what_the_run_would_be_for_every_case() {
             "first time step",
             "limited by",
             "memory estimate",
+            "accuracy preset: closest to",
         ] {
             assert!(
                 s.contains(what),
@@ -324,4 +325,36 @@ fn dt_far_above_the_stable_one_is_reported_with_its_limit() {
         .output()
         .unwrap();
     assert!(!String::from_utf8_lossy(&o.stderr).contains("warning"));
+}
+
+/// `cpfd check` names the accuracy preset (src/presets.rs,
+/// docs/accuracy-vs-cost.md) a case is closest to. Reference: the presets
+/// are the study's ladder points of `ci_settling_davis.toml` — the CI case
+/// is the "engineering" point (40 cells up, 64 + 27 parcels per filled
+/// cell); the full `settling_davis.toml` (120 cells, 125 + 64) is nearest
+/// "converged" (80, 189); `ci_settling_short.toml` (20 cells, 8 parcels per
+/// filled cell) nearest "quick look" (20, 12).
+#[test]
+fn check_names_the_closest_accuracy_preset() {
+    for (case, preset) in [
+        ("ci_settling_davis", "engineering"),
+        ("settling_davis", "converged"),
+        ("ci_settling_short", "quick look"),
+    ] {
+        let o = common::cli::cpfd()
+            .arg("check")
+            .arg(root().join(format!("cases/{case}.toml")))
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(0));
+        let s = String::from_utf8_lossy(&o.stdout);
+        let line = s
+            .lines()
+            .find(|l| l.starts_with("accuracy preset: "))
+            .unwrap_or_else(|| panic!("{case}: no preset line in:\n{s}"));
+        assert!(
+            line.starts_with(&format!("accuracy preset: closest to \"{preset}\" (")),
+            "{case}: {line}"
+        );
+    }
 }

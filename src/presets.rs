@@ -1,0 +1,172 @@
+//! The accuracy presets of `docs/accuracy-vs-cost.md` ("quick look",
+//! "engineering", "converged"), measured by `scripts/study.sh` on the
+//! bimodal settling case, and which of them a simulation is closest to
+//! (`cpfd check`).
+//!
+//! A simulation's resolution is described by numbers that carry over
+//! between cases: the cells along the domain's longest axis (grid spacing
+//! against the domain scale), the parcels per occupied cell (the
+//! statistical resolution) and `time.max_dt` against the stable step the
+//! solver would choose itself at the start (1 when `max_dt` does not hold
+//! the step below the solver's limits). Closeness is measured in octaves:
+//! the distance is the root sum of squares of log₂ of the ratios of cells
+//! and of parcels per cell. The Δt fraction is reported but not matched: all
+//! three presets take the solver's own step, because the study's Δt ladder
+//! (the stable step, and `max_dt` at 1/2 and 1/8 of it) changed neither
+//! interface speed by more than 0.01 % — a smaller Δt costs without
+//! gaining — and at the start, with the fluid at rest, the stable step is
+//! the viscous limit, not the CFL limit that holds once the parcels move.
+
+use crate::solver::Simulation;
+
+/// One preset.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Preset {
+    pub name: &'static str,
+    /// Cells along the domain's longest axis.
+    pub cells_longest: f64,
+    /// Parcels per cell holding parcels.
+    pub parcels_per_cell: f64,
+    /// `time.max_dt` over the solver's own stable step (at most 1;
+    /// reported, not matched).
+    pub dt_fraction: f64,
+}
+
+/// The presets, coarsest first: the study's ladder points of the same names
+/// (20 / 40 / 80 cells up the 10 cm column; 8 + 4, 64 + 27, 125 + 64 parcels
+/// per cell; the solver's own Δt).
+pub const PRESETS: [Preset; 3] = [
+    Preset {
+        name: "quick look",
+        cells_longest: 20.0,
+        parcels_per_cell: 12.0,
+        dt_fraction: 1.0,
+    },
+    Preset {
+        name: "engineering",
+        cells_longest: 40.0,
+        parcels_per_cell: 91.0,
+        dt_fraction: 1.0,
+    },
+    Preset {
+        name: "converged",
+        cells_longest: 80.0,
+        parcels_per_cell: 189.0,
+        dt_fraction: 1.0,
+    },
+];
+
+/// A simulation's resolution in the presets' terms.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Resolution {
+    pub cells_longest: f64,
+    /// 0 without parcels.
+    pub parcels_per_cell: f64,
+    pub dt_fraction: f64,
+}
+
+impl Resolution {
+    /// The resolution of `sim` at its current state (its parcels, θp and
+    /// the step it would take).
+    pub fn of(sim: &mut Simulation) -> Self {
+        let g = &sim.grid;
+        let longest = (0..3)
+            .max_by(|&a, &b| {
+                let (la, lb) = (g.n[a] as f64 * g.h[a], g.n[b] as f64 * g.h[b]);
+                la.total_cmp(&lb)
+            })
+            .unwrap_or(0);
+        let cells_longest = g.n[longest] as f64;
+        let occupied = sim.theta_p.iter().filter(|&&t| t > 0.0).count();
+        let parcels_per_cell = if occupied > 0 {
+            sim.parcels.len() as f64 / occupied as f64
+        } else {
+            0.0
+        };
+        // The step the solver would choose without `max_dt` and end time.
+        let (time, dt, limit) = (sim.scene.time, sim.dt, sim.dt_limit);
+        sim.scene.time.max_dt = f64::INFINITY;
+        sim.scene.time.end = f64::INFINITY;
+        sim.choose_dt();
+        let stable = sim.dt;
+        sim.scene.time = time;
+        (sim.dt, sim.dt_limit) = (dt, limit);
+        let dt_fraction = if stable.is_finite() && stable > 0.0 {
+            (time.max_dt / stable).min(1.0)
+        } else {
+            1.0
+        };
+        Resolution {
+            cells_longest,
+            parcels_per_cell,
+            dt_fraction,
+        }
+    }
+
+    /// Distance in octaves to `p` in cells and parcels per cell (a missing
+    /// parcel count counts as equal).
+    pub fn distance(&self, p: &Preset) -> f64 {
+        let l = |a: f64, b: f64| {
+            if a > 0.0 && b > 0.0 {
+                (a / b).log2()
+            } else {
+                0.0
+            }
+        };
+        let d = [
+            l(self.cells_longest, p.cells_longest),
+            l(self.parcels_per_cell, p.parcels_per_cell),
+        ];
+        (d[0] * d[0] + d[1] * d[1]).sqrt()
+    }
+
+    /// The closest preset and its distance.
+    pub fn closest(&self) -> (&'static Preset, f64) {
+        PRESETS
+            .iter()
+            .map(|p| (p, self.distance(p)))
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .expect("presets exist")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn each_preset_is_closest_to_itself_and_halfway_points_split() {
+        for p in &PRESETS {
+            let r = Resolution {
+                cells_longest: p.cells_longest,
+                parcels_per_cell: p.parcels_per_cell,
+                dt_fraction: p.dt_fraction,
+            };
+            assert_eq!(r.closest().0.name, p.name);
+            assert_eq!(r.closest().1, 0.0);
+        }
+        // Far beyond the ends: the end presets.
+        let coarse = Resolution {
+            cells_longest: 5.0,
+            parcels_per_cell: 2.0,
+            dt_fraction: 1.0,
+        };
+        assert_eq!(coarse.closest().0.name, "quick look");
+        let fine = Resolution {
+            cells_longest: 400.0,
+            parcels_per_cell: 1000.0,
+            dt_fraction: 0.1,
+        };
+        assert_eq!(fine.closest().0.name, "converged");
+        // The distance is in octaves: twice the cells is one.
+        let r = Resolution {
+            cells_longest: 2.0 * PRESETS[1].cells_longest,
+            ..coarse
+        };
+        let p = Preset {
+            parcels_per_cell: 2.0,
+            ..PRESETS[1]
+        };
+        assert!((r.distance(&p) - 1.0).abs() < 1e-12);
+    }
+}
