@@ -135,7 +135,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn each_preset_is_closest_to_itself_and_halfway_points_split() {
+    fn each_preset_is_closest_to_itself_and_the_ends_to_the_end_presets() {
         for p in &PRESETS {
             let r = Resolution {
                 cells_longest: p.cells_longest,
