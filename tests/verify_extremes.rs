@@ -51,7 +51,7 @@ fn fill_above_close_pack_relaxes_in_liquid() {
 }
 
 #[test]
-#[ignore = "KNOWN FAILURE (issue 7): without a fluid, at Δt ≈ 3.6 ms, the bed stays at θp 0.638 > θcp 0.6 after 0.5 s (stable, parcels < 0.1 m/s, but not relaxed)"]
+#[ignore = "KNOWN FAILURE (issue 7): without a fluid, at Δt ≤ 5 ms (155 steps in 0.5 s), the bed is at max θp 0.6215 > 0.62 after 0.5 s and parcels move at up to 1.6 m/s (re-measured at 457a144; earlier: θp 0.638, < 0.1 m/s)"]
 fn fill_above_close_pack_relaxes_without_fluid_at_large_dt() {
     let sim = overpacked(None, 5e-3);
     check(&sim, "no fluid, Δt ≤ 5 ms");
@@ -198,7 +198,7 @@ fn very_fine_particles_at_dt_dp_three_thousand() {
 /// far above every limit of the solver (the fluid at rest sets none below
 /// it), Δt·Dp ≈ 3 × 10⁵ (see [`check_fine`]).
 #[test]
-#[ignore = "KNOWN FAILURE (issue 7): at Δt = 1 s (Δt·Dp 2.9e5) lateral velocities grow ~×10 per step from round-off (1e-22 m/s at step 1, 1e-13 at step 5) into convection: after 20 s (45 steps, Δt cut to 44 ms by the parcel CFL) the largest slip is 940 vt, mean settling 40 vt (Stokes vt 20 µm/s); at Δt = 10 ms the same lateral mode grows at ≈0.8/s (2e-11 m/s after 20 s, harmless), at 1 ms it stays at round-off"]
+#[ignore = "KNOWN FAILURE (issue 7): at Δt = 1 s (Δt·Dp 2.9e5) lateral velocities grow ~×10 per step from round-off (1e-22 m/s at step 1, 1e-13 at step 5) into convection: after 20 s (45 steps, Δt cut to 71–1000 ms by the parcel CFL) the largest slip is 940 vt, mean settling 40 vt (Stokes vt 20 µm/s); at Δt = 10 ms the same lateral mode grows at ≈0.8/s (2e-11 m/s after 20 s, harmless), at 1 ms it stays at round-off"]
 fn very_fine_particles_at_the_largest_step() {
     let (sim, dt_dp, vz, slip) = fine_particles(1.0);
     check_fine(&sim, dt_dp, vz, slip, 1e5);
