@@ -10,6 +10,7 @@
 //!    with wall interaction and open boundaries.
 
 mod checkpoint;
+mod dt_warning;
 pub mod init;
 pub mod monitors;
 pub mod packing;
@@ -25,6 +26,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 use std::time::Instant;
 
+pub use dt_warning::DT_CLAMP_WARN_FACTOR;
 pub use init::FillReport;
 
 /// Packing factor of the friction below which it is not computed (it would
@@ -415,7 +417,10 @@ impl Simulation {
         for s in self.theta_p_species.iter_mut() {
             scale(s);
         }
-        for a in 0..3 {
+        // The face solids fraction and velocity serve the fluid and the
+        // stress (and friction, which needs the stress) only.
+        let faces = self.fluid.is_some() || self.scene.stress.is_some();
+        for a in (0..3).filter(|_| faces) {
             let mut dep = std::mem::take(&mut self.face_dep[a]);
             let m = mapper(&self.grid, &self.geo, self.valid);
             let p = &self.parcels;
