@@ -129,7 +129,7 @@ fn hopper_gate_holds_then_sand_flows_and_no_parcel_enters_a_wall() {
 }
 
 #[test]
-#[ignore = "KNOWN FAILURE (issue 4), measured at this commit: the air pressure at the gate time is +110 % over the air column at z = 1.25 cm (2.65 vs 1.27 Pa; the bed still creeps and pumps air), and the discharge is intermittent at 0.011 kg/s on average (windows 0.0108, 0.0117, 0.0130, 0.0107 kg/s) against Beverloo's 0.0338 kg/s (−67 %); ≈ 10 min"]
+#[ignore = "KNOWN FAILURE (issue 4), measured at commit e041329 (docs/validation/hopper.md): the air pressure before opening is −20 % off the air column at z = 1.25 cm (1.010 vs 1.265 Pa) and −22 % at 4 cm (the cut-cell slivers at the wall keep parcels moving); the discharge is steady but too fast, 0.0589 kg/s against Beverloo × cone 0.0338 kg/s (+74 %), windows 0.0621, 0.0567, 0.0549 kg/s (spread 6.9 %); ≈ 20 min"]
 fn hopper_discharges_at_a_constant_beverloo_rate_with_hydrostatic_air_before() {
     let (scene, _, header, rows) = run_hopper(None, "full");
     let col = |name: &str| {
