@@ -7,12 +7,16 @@
 // Loops over the three axes index several arrays at once; clearer as indices.
 #![allow(clippy::needless_range_loop)]
 
+pub mod discharge;
 pub mod error;
 pub mod foam;
 pub mod fronts;
+pub mod hopper;
 pub mod liggghts;
+pub mod liggghts_hopper;
 pub mod meta;
 pub mod mppic;
+pub mod mppic_hopper;
 pub mod profiles;
 pub mod scene_util;
 pub mod twofluid;

@@ -1,7 +1,9 @@
 //! `cpfd-compare`: exports cpfd cases to other codes and reads their results.
 
 use clap::{Parser, Subcommand, ValueEnum};
-use compare::{fronts, liggghts, mppic, profiles, twofluid};
+use compare::{
+    discharge, fronts, hopper, liggghts, liggghts_hopper, mppic, mppic_hopper, profiles, twofluid,
+};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -73,6 +75,12 @@ enum Cmd {
         /// LIGGGHTS: Young's modulus used in the run [Pa].
         #[arg(long)]
         youngs: Option<f64>,
+        /// LIGGGHTS hopper: diameter scale of the DEM particles against the case's.
+        #[arg(long, default_value_t = 3.0)]
+        coarse_grain: f64,
+        /// Hopper: simulate only cpfd's fill below this height [m].
+        #[arg(long)]
+        fill_top: Option<f64>,
     },
     /// Convert a run folder's output into profiles.csv
     /// (time_s, z_m, species, volume_fraction).
@@ -82,6 +90,38 @@ enum Cmd {
         /// The exported and run folder (has export.json).
         rundir: PathBuf,
         /// Output file; default RUNDIR/profiles.csv.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Hopper, MPPICFoam: after stage 1 ran, write stage 2's initial parcels
+    /// (stage 1's last ones, in the stage-2 mesh) and fields.
+    MppicContinue {
+        /// The cpfd case file the folder was exported from.
+        case: PathBuf,
+        /// The exported folder (has stage1/, stage2/).
+        outdir: PathBuf,
+    },
+    /// Hopper: write RUNDIR/discharge.csv (time_s, discharged_mass_kg), the
+    /// mass below the discharge plane by the rule every code shares.
+    DischargeSeries {
+        /// A run folder: exported and run (LIGGGHTS, MPPICFoam) or cpfd's.
+        rundir: PathBuf,
+        /// The case file (needed for a cpfd run folder).
+        #[arg(long)]
+        case: Option<PathBuf>,
+    },
+    /// Hopper: discharge rates of runs fitted by one rule, compared pairwise
+    /// and with Beverloo as a comparison spec file states; exits non-zero
+    /// when a check fails.
+    Discharge {
+        /// The comparison spec (TOML; names the case, the fit window, the
+        /// Beverloo constants, the pairs and tolerances).
+        #[arg(long)]
+        spec: PathBuf,
+        /// A run as LABEL=DIR (the labels the spec's checks use).
+        #[arg(long = "run", required = true)]
+        runs: Vec<String>,
+        /// Write the table here (Markdown) and next to it the same name with `.json`.
         #[arg(long)]
         out: Option<PathBuf>,
     },
@@ -114,24 +154,53 @@ fn run(cli: Cli) -> Result<(), String> {
             explicit_e,
             particles,
             youngs,
+            coarse_grain,
+            fill_top,
         } => {
             let (scene, _) = cpfd::case::load_case(&case).map_err(|e| e.to_string())?;
             let case_file = case.display().to_string();
+            let mppic_packing = match packing {
+                PackingArg::Explicit => mppic::Packing::Explicit { e: explicit_e },
+                PackingArg::Implicit => mppic::Packing::Implicit,
+            };
             let meta = match code {
-                Code::Mppic => mppic::export(
+                Code::Mppic if !scene.solids.is_empty() => mppic_hopper::export(
                     &scene,
                     &outdir,
-                    &mppic::Options {
-                        packing: match packing {
-                            PackingArg::Explicit => mppic::Packing::Explicit { e: explicit_e },
-                            PackingArg::Implicit => mppic::Packing::Implicit,
-                        },
+                    &mppic_hopper::Options {
+                        packing: mppic_packing,
                         dt,
                         end,
                         write_interval,
                         case_file,
                     },
                 ),
+                Code::Mppic => mppic::export(
+                    &scene,
+                    &outdir,
+                    &mppic::Options {
+                        packing: mppic_packing,
+                        dt,
+                        end,
+                        write_interval,
+                        case_file,
+                    },
+                ),
+                Code::Liggghts if !scene.solids.is_empty() => {
+                    let mut o = liggghts_hopper::Options {
+                        coarse_grain,
+                        fill_top,
+                        dt,
+                        end,
+                        write_interval,
+                        case_file,
+                        ..Default::default()
+                    };
+                    if let Some(e) = youngs {
+                        o.material.youngs = e;
+                    }
+                    liggghts_hopper::export(&scene, &outdir, &o)
+                }
                 Code::Liggghts => {
                     let mut o = liggghts::Options {
                         target_particles: particles,
@@ -195,6 +264,86 @@ fn run(cli: Cli) -> Result<(), String> {
                 times.len()
             );
             Ok(())
+        }
+        Cmd::MppicContinue { case, outdir } => {
+            let (scene, _) = cpfd::case::load_case(&case).map_err(|e| e.to_string())?;
+            let n = mppic_hopper::continue_stage2(&scene, &outdir).map_err(|e| e.to_string())?;
+            println!("stage 2 of {}: {n} parcels from stage 1", outdir.display());
+            Ok(())
+        }
+        Cmd::DischargeSeries { rundir, case } => {
+            let hm = match case {
+                Some(c) => {
+                    let (scene, _) = cpfd::case::load_case(&c).map_err(|e| e.to_string())?;
+                    hopper::hopper_meta(&scene, "cpfd").map_err(|e| e.to_string())?
+                }
+                None => hopper::HopperMeta::read(&rundir).map_err(|e| e.to_string())?,
+            };
+            let s = discharge::read_run(&rundir, &hm, "run").map_err(|e| e.to_string())?;
+            let out = rundir.join("discharge.csv");
+            compare::error::write_file(&out, &discharge::series_csv(&s))
+                .map_err(|e| e.to_string())?;
+            println!(
+                "wrote {} ({} samples, {:.5} kg discharged by {} s)",
+                out.display(),
+                s.t.len(),
+                s.mass_out.last().copied().unwrap_or(0.0),
+                s.t.last().copied().unwrap_or(0.0)
+            );
+            Ok(())
+        }
+        Cmd::Discharge { spec, runs, out } => {
+            let sp = discharge::Spec::read(&spec).map_err(|e| e.to_string())?;
+            let case = sp.case_path(&spec);
+            let (scene, _) =
+                cpfd::case::load_case(&case).map_err(|e| format!("{}: {e}", case.display()))?;
+            let hm = hopper::hopper_meta(&scene, "cpfd").map_err(|e| e.to_string())?;
+            let mut series = Vec::new();
+            for r in &runs {
+                let (label, dir) = r
+                    .split_once('=')
+                    .ok_or_else(|| format!("--run {r:?}: expected LABEL=DIR"))?;
+                series.push(
+                    discharge::read_run(std::path::Path::new(dir), &hm, label)
+                        .map_err(|e| e.to_string())?,
+                );
+            }
+            let g = -scene.gravity[2];
+            let rep =
+                discharge::compare(&sp, &scene.name, g, &series).map_err(|e| e.to_string())?;
+            let md = discharge::markdown(&rep);
+            print!("{md}");
+            if let Some(out) = out {
+                compare::error::write_file(&out, &md).map_err(|e| e.to_string())?;
+                let json = serde_json::to_string_pretty(&rep).map_err(|e| e.to_string())?;
+                compare::error::write_file(&out.with_extension("json"), &(json + "\n"))
+                    .map_err(|e| e.to_string())?;
+                println!("wrote {} and its .json", out.display());
+            }
+            if rep.all_pass() {
+                Ok(())
+            } else {
+                let failed: Vec<String> = rep
+                    .checks
+                    .iter()
+                    .filter(|c| !c.pass)
+                    .map(|c| {
+                        format!(
+                            "{} {}–{} ({:+.1} %, tolerance ±{:.0} %)",
+                            c.kind,
+                            c.a,
+                            c.b,
+                            100.0 * c.difference,
+                            100.0 * c.tolerance
+                        )
+                    })
+                    .collect();
+                Err(format!(
+                    "{} check(s) outside tolerance: {}",
+                    failed.len(),
+                    failed.join("; ")
+                ))
+            }
         }
         Cmd::Fronts { case, runs, out } => {
             let (scene, _) = cpfd::case::load_case(&case).map_err(|e| e.to_string())?;

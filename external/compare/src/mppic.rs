@@ -107,29 +107,7 @@ pub fn export(scene: &Scene, out: &Path, opt: &Options) -> Result<ExportMeta> {
     let w = |rel: &str, text: String| write_file(&out.join(rel), &text);
 
     w("system/blockMeshDict", block_mesh_dict(scene))?;
-    w("system/controlDict", control_dict(end, dt, write_interval))?;
-    w("system/fvSchemes", fv_schemes())?;
-    w("system/fvSolution", fv_solution())?;
-    w(
-        "constant/g",
-        format!(
-            "{}dimensions      [0 1 -2 0 0 0 0];\nvalue           {};\n",
-            header("uniformDimensionedVectorField", "constant", "g"),
-            vec3(scene.gravity)
-        ),
-    )?;
-    w("constant/transportProperties", transport_properties(fluid))?;
-    w(
-        &format!("constant/turbulenceProperties.{PHASE}"),
-        format!(
-            "{}simulationType  laminar;\n",
-            header(
-                "dictionary",
-                "constant",
-                &format!("turbulenceProperties.{PHASE}")
-            )
-        ),
-    )?;
+    write_system_constant(scene, fluid, out, control_dict(end, dt, write_interval))?;
     w(
         "constant/kinematicCloudProperties",
         cloud_properties(scene, opt.packing, &mut notes)?,
@@ -235,6 +213,41 @@ pub fn export(scene: &Scene, out: &Path, opt: &Options) -> Result<ExportMeta> {
     Ok(meta)
 }
 
+/// The files every MPPICFoam case here shares: `system/controlDict` (the
+/// given text), `fvSchemes`, `fvSolution`, `constant/g`,
+/// `transportProperties` and the laminar `turbulenceProperties.fluid`.
+pub(crate) fn write_system_constant(
+    scene: &Scene,
+    fluid: &FluidSpec,
+    dir: &Path,
+    control_dict: String,
+) -> Result<()> {
+    let w = |rel: &str, text: String| write_file(&dir.join(rel), &text);
+    w("system/controlDict", control_dict)?;
+    w("system/fvSchemes", fv_schemes())?;
+    w("system/fvSolution", fv_solution())?;
+    w(
+        "constant/g",
+        format!(
+            "{}dimensions      [0 1 -2 0 0 0 0];\nvalue           {};\n",
+            header("uniformDimensionedVectorField", "constant", "g"),
+            vec3(scene.gravity)
+        ),
+    )?;
+    w("constant/transportProperties", transport_properties(fluid))?;
+    w(
+        &format!("constant/turbulenceProperties.{PHASE}"),
+        format!(
+            "{}simulationType  laminar;\n",
+            header(
+                "dictionary",
+                "constant",
+                &format!("turbulenceProperties.{PHASE}")
+            )
+        ),
+    )
+}
+
 fn readme(meta: &ExportMeta) -> String {
     let mut s = format!(
         "MPPICFoam (OpenFOAM v1912) case exported by cpfd-compare from {} ({}).\n\
@@ -308,7 +321,7 @@ pub(crate) fn block_mesh_dict(scene: &Scene) -> String {
     s
 }
 
-fn control_dict(end: f64, dt: f64, write_interval: f64) -> String {
+pub(crate) fn control_dict(end: f64, dt: f64, write_interval: f64) -> String {
     format!(
         "{}application     MPPICFoam;\nstartFrom       startTime;\nstartTime       0;\nstopAt          endTime;\n\
          endTime         {};\ndeltaT          {};\nwriteControl    runTime;\nwriteInterval   {};\npurgeWrite      0;\n\
@@ -321,7 +334,7 @@ fn control_dict(end: f64, dt: f64, write_interval: f64) -> String {
     )
 }
 
-fn fv_schemes() -> String {
+pub(crate) fn fv_schemes() -> String {
     format!(
         "{h}ddtSchemes\n{{\n    default Euler;\n}}\n\nd2dt2Schemes\n{{\n    default Euler;\n}}\n\n\
          gradSchemes\n{{\n    default         Gauss linear;\n}}\n\n\
@@ -336,7 +349,7 @@ fn fv_schemes() -> String {
     )
 }
 
-fn fv_solution() -> String {
+pub(crate) fn fv_solution() -> String {
     format!(
         "{h}solvers\n{{\n    p\n    {{\n        solver          GAMG;\n        tolerance       1e-8;\n        relTol          0.01;\n        \
          smoother        GaussSeidel;\n    }}\n\n    pFinal\n    {{\n        $p;\n        relTol          0;\n    }}\n\n    \
@@ -351,7 +364,7 @@ fn fv_solution() -> String {
     )
 }
 
-fn transport_properties(f: &FluidSpec) -> String {
+pub(crate) fn transport_properties(f: &FluidSpec) -> String {
     format!(
         "{}continuousPhase {PHASE};\n\nrho.{PHASE}       {};\n\ntransportModel  Newtonian;\n\nnu              {};\n",
         header("dictionary", "constant", "transportProperties"),
@@ -360,7 +373,7 @@ fn transport_properties(f: &FluidSpec) -> String {
     )
 }
 
-fn u_field(scene: &Scene, f: &FluidSpec) -> String {
+pub(crate) fn u_field(scene: &Scene, f: &FluidSpec) -> String {
     let mut s = header("volVectorField", "0", &format!("U.{PHASE}"));
     let _ = write!(
         s,
@@ -399,7 +412,7 @@ fn u_field(scene: &Scene, f: &FluidSpec) -> String {
     s
 }
 
-fn p_field(scene: &Scene, f: &FluidSpec) -> String {
+pub(crate) fn p_field(scene: &Scene, f: &FluidSpec) -> String {
     let mut s = header("volScalarField", "0", "p");
     s.push_str(
         "// kinematic pressure p/ρf [m²/s²], as MPPICFoam solves it\n\
@@ -439,7 +452,11 @@ fn stress_model(st: &StressSpec) -> String {
     )
 }
 
-fn cloud_properties(scene: &Scene, packing: Packing, notes: &mut Vec<String>) -> Result<String> {
+pub(crate) fn cloud_properties(
+    scene: &Scene,
+    packing: Packing,
+    notes: &mut Vec<String>,
+) -> Result<String> {
     let mut s = header("dictionary", "constant", "kinematicCloudProperties");
     let _ = write!(
         s,
