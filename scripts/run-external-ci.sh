@@ -2,7 +2,11 @@
 # The CI-sized external runs: cases/ci_settling_short.toml in MPPICFoam, in
 # multiphaseEulerFoam and in LIGGGHTS (1910 particles, E softened to 1 MPa),
 # each well under 3 minutes on one core. Checks that each wrote run.json with exit code 0 and
-# a profiles.csv. OUT defaults to a temporary folder.
+# a profiles.csv. Then the CI-sized hopper (cases/ci_hopper_sand.toml) in
+# LIGGGHTS (coarse-grain 3, E 1 MPa, the fill below 3 cm, to 0.45 s) and in
+# MPPICFoam (to 0.45 s), and their discharge rates against Beverloo
+# (external/compare/specs/ci_hopper_sand_external_ci.toml; exits non-zero
+# when one is outside its tolerance). OUT defaults to a temporary folder.
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 out="${1:-$(mktemp -d)}"
@@ -15,4 +19,13 @@ for code in mppic two-fluid liggghts; do
     [ "$rows" -gt 0 ] || { echo "$code: empty profiles.csv" >&2; exit 1; }
     echo "external $code: $(grep wall_time_s "$out/$code/run.json" | tr -d ' ,')"
 done
-echo "external: 3 passed, 0 failed"
+"$here/run-liggghts-hopper.sh" "$here/../cases/ci_hopper_sand.toml" "$out/liggghts-hopper" --youngs 1e6 --fill-top 0.03 --end 0.45
+"$here/run-mppic-hopper.sh" "$here/../cases/ci_hopper_sand.toml" "$out/mppic-hopper" --end 0.45
+for code in liggghts-hopper mppic-hopper; do
+    grep -q '"exit_code": 0' "$out/$code/run.json"
+    echo "external $code: $(grep wall_time_s "$out/$code/run.json" | tr -d ' ,')"
+done
+source "$here/external-common.sh"
+"$(compare_bin)" discharge --spec "$here/../external/compare/specs/ci_hopper_sand_external_ci.toml" \
+    --run "liggghts=$out/liggghts-hopper" --run "mppic=$out/mppic-hopper" --out "$out/discharge.md"
+echo "external: 5 passed, 0 failed"

@@ -162,7 +162,8 @@ pub fn read_cpfd(dir: &Path, hm: &HopperMeta, label: &str) -> Result<Series> {
                 })
         };
         t.push(num(it)?);
-        m.push(-num(ic)?);
+        // 0 − x, not −x: no "-0" for the samples before the gate opens.
+        m.push(0.0 - num(ic)?);
     }
     let (mut wall, mut particles) = (None, None);
     let mut cores = None;

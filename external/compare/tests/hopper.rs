@@ -1,0 +1,312 @@
+//! The hopper exports (LIGGGHTS, MPPICFoam) and the discharge comparison.
+//!
+//! Fixtures in tests/fixtures/hopper are real outputs, kept small (see its
+//! README): `liggghts/` a LIGGGHTS run of cases/ci_hopper_sand.toml
+//! (coarse-grain 3, E 1 MPa, the fill below 3 cm, to 0.45 s), `cpfd/` the
+//! time and discharge-plane columns of cpfd's monitors.csv of the same case.
+
+use compare::discharge::{self, Series, Spec};
+use compare::hopper::{self, HopperMeta};
+use compare::{foam, liggghts_hopper, mppic_hopper};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn fixtures() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/hopper")
+}
+
+const HOPPER: &str = "cases/ci_hopper_sand.toml";
+
+fn scene() -> cpfd::scene::Scene {
+    cpfd::case::load_case(&root().join(HOPPER)).unwrap().0
+}
+
+fn series(t: Vec<f64>, m: Vec<f64>) -> Series {
+    Series {
+        label: "x".into(),
+        code: "test".into(),
+        dir: PathBuf::from("."),
+        t,
+        mass_out: m,
+        diameter: 364.9e-6,
+        density: 2760.0,
+        particles: None,
+        wall_s: None,
+        cpu_s: None,
+        cores: None,
+    }
+}
+
+/// Reference: an exactly linear discharge of 0.02 kg/s from 0.3 s has that
+/// slope in every window and no spread; a flow that stops halfway has a
+/// spread (window rates 0.02 and 0) and a mean rate below 0.02.
+#[test]
+fn the_fit_recovers_a_linear_rate_and_sees_an_unsteady_one() {
+    let t: Vec<f64> = (0..=100).map(|i| i as f64 * 0.01).collect();
+    let m: Vec<f64> = t.iter().map(|&t| 0.02 * (t - 0.3f64).max(0.0)).collect();
+    let f = discharge::fit(&series(t.clone(), m), 0.4, 0.9, 3).unwrap();
+    assert!((f.rate - 0.02).abs() < 1e-12, "{f:?}");
+    assert!(f.spread < 1e-9, "{f:?}");
+    let m: Vec<f64> = t
+        .iter()
+        .map(|&t| 0.02 * (t.min(0.65) - 0.3f64).max(0.0))
+        .collect();
+    let f = discharge::fit(&series(t, m), 0.4, 0.9, 2).unwrap();
+    assert!(f.rate < 0.019 && f.spread > 0.5, "{f:?}");
+    assert!((f.window_rates[0] - 0.02).abs() < 1e-12 && f.window_rates[1].abs() < 1e-12);
+}
+
+#[test]
+fn the_fit_refuses_a_window_the_run_does_not_cover() {
+    let t: Vec<f64> = (0..=50).map(|i| i as f64 * 0.01).collect();
+    let m = vec![0.0; t.len()];
+    let e = discharge::fit(&series(t.clone(), m.clone()), 0.4, 0.9, 3).unwrap_err();
+    assert!(
+        e.to_string().contains("before the end of the fit window"),
+        "{e}"
+    );
+    let e = discharge::fit(&series(t, m), 0.40, 0.405, 3).unwrap_err();
+    assert!(e.to_string().contains("samples"), "{e}");
+}
+
+/// The LIGGGHTS fixture: the first sample holds every particle (the mass
+/// the exporter recorded), nothing leaves before the gate opens at 0.3 s,
+/// and the rate is the one measured when the fixture was made (0.0208 kg/s
+/// over 0.35–0.45 s; Beverloo at the coarse-grained 3 × 364.9 µm gives
+/// 0.0248 kg/s).
+#[test]
+fn liggghts_fixture_reads_and_fits() {
+    let dir = fixtures().join("liggghts");
+    let hm_case = hopper::hopper_meta(&scene(), "test").unwrap();
+    let s = discharge::read_run(&dir, &hm_case, "liggghts").unwrap();
+    let own = HopperMeta::read(&dir).unwrap();
+    assert_eq!(s.code, "liggghts");
+    assert_eq!(s.mass_out[0], 0.0);
+    assert!((s.diameter - 3.0 * own.mean_diameter).abs() < 1e-15);
+    let before: Vec<f64> =
+        s.t.iter()
+            .zip(&s.mass_out)
+            .filter(|(t, _)| **t <= 0.3)
+            .map(|(_, m)| *m)
+            .collect();
+    assert!(before.iter().all(|m| m.abs() < 1e-12), "{before:?}");
+    let f = discharge::fit(&s, 0.35, 0.45, 2).unwrap();
+    assert!((f.rate - 0.0208).abs() < 0.0002, "{f:?}");
+}
+
+fn cli() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_cpfd-compare"))
+}
+
+fn write_spec(dir: &Path, body: &str) -> PathBuf {
+    let case = root().join(HOPPER);
+    let text = format!(
+        "case = \"{}\"\nt_start = 0.35\nt_end = 0.45\nwindows = 2\n\n[beverloo]\nc = 0.58\nk = 1.5\n\
+         bulk_fraction = 0.64\norifice = 0.01\ncone_half_angle_deg = 30\nphi_d_deg = 45\n\n{body}",
+        case.display()
+    );
+    let p = dir.join("spec.toml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// The CLI passes a check inside its tolerance and exits non-zero for one
+/// outside: the LIGGGHTS fixture is −17 % of its Beverloo (inside ±20 %,
+/// outside ±10 %).
+#[test]
+fn discharge_cli_exits_non_zero_outside_tolerance() {
+    let dir = tempfile::tempdir().unwrap();
+    let run_l = format!("liggghts={}", fixtures().join("liggghts").display());
+    let run_c = format!("cpfd={}", fixtures().join("cpfd").display());
+    let spec = write_spec(
+        dir.path(),
+        "[[theory]]\nrun = \"liggghts\"\ntolerance = 0.20\n",
+    );
+    let out = dir.path().join("t.md");
+    let o = cli()
+        .args(["discharge", "--spec"])
+        .arg(&spec)
+        .args(["--run", &run_l, "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.with_extension("json")).unwrap())
+            .unwrap();
+    let d = json["checks"][0]["difference"].as_f64().unwrap();
+    assert!((-0.20..-0.10).contains(&d), "{d}");
+
+    let spec = write_spec(
+        dir.path(),
+        "[[theory]]\nrun = \"liggghts\"\ntolerance = 0.10\n",
+    );
+    let o = cli()
+        .args(["discharge", "--spec"])
+        .arg(&spec)
+        .args(["--run", &run_l])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("outside tolerance"));
+
+    // Over 0.35–0.45 s, cpfd's fixture discharges at 0.0217 kg/s, +4 % of
+    // LIGGGHTS' (inside ±15 %), but −36 % of its Beverloo (outside ±20 %).
+    let spec = write_spec(
+        dir.path(),
+        "[[pair]]\na = \"cpfd\"\nb = \"liggghts\"\ntolerance = 0.15\n",
+    );
+    let o = cli()
+        .args(["discharge", "--spec"])
+        .arg(&spec)
+        .args(["--run", &run_l, "--run", &run_c])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let spec = write_spec(dir.path(), "[[theory]]\nrun = \"cpfd\"\ntolerance = 0.20\n");
+    let o = cli()
+        .args(["discharge", "--spec"])
+        .arg(&spec)
+        .args(["--run", &run_l, "--run", &run_c])
+        .output()
+        .unwrap();
+    assert!(
+        !o.status.success(),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+    assert!(String::from_utf8_lossy(&o.stdout).contains("FAIL"));
+
+    // A check naming a run that was not given is an error, not a pass.
+    let spec = write_spec(
+        dir.path(),
+        "[[pair]]\na = \"cpfd\"\nb = \"mppic\"\ntolerance = 0.15\n",
+    );
+    let o = cli()
+        .args(["discharge", "--spec"])
+        .arg(&spec)
+        .args(["--run", &run_c])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("was not given"));
+}
+
+#[test]
+fn bad_specs_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("s.toml");
+    std::fs::write(&p, "case = \"x\"\nt_start = 0.5\nt_end = 0.4\n[beverloo]\nc = 0.58\nk = 1.5\nbulk_fraction = 0.64\norifice = 0.01\ncone_half_angle_deg = 30\nphi_d_deg = 45\n").unwrap();
+    assert!(Spec::read(&p).unwrap_err().to_string().contains("t_end"));
+    std::fs::write(
+        &p,
+        "case = \"x\"\nt_start = 0.4\nt_end = 0.5\ntolerance = 3\n",
+    )
+    .unwrap();
+    assert!(Spec::read(&p).is_err());
+}
+
+/// The LIGGGHTS export: every particle starts a radius clear of every wall
+/// (the case's own distance function, gate closed), the particles carry the
+/// mass `hopper.json` records, and the input opens the gate by re-creating
+/// the one mesh wall fix without the gate's mesh.
+#[test]
+fn liggghts_hopper_export_places_particles_in_the_open_and_opens_the_gate() {
+    let scene = scene();
+    let dir = tempfile::tempdir().unwrap();
+    let o = liggghts_hopper::Options {
+        fill_top: Some(0.02),
+        ..Default::default()
+    };
+    let meta = liggghts_hopper::export(&scene, dir.path(), &o).unwrap();
+    let hm = HopperMeta::read(dir.path()).unwrap();
+    assert_eq!(hm.gates, vec!["orifice_gate".to_string()]);
+    let (_, geo) = cpfd::geometry::Geometry::for_scene(&scene);
+    let data = std::fs::read_to_string(dir.path().join("particles.data")).unwrap();
+    let atoms = data.split("Atoms").nth(1).unwrap();
+    let mut mass = 0.0;
+    let mut n = 0;
+    for l in atoms.lines().filter(|l| !l.trim().is_empty()) {
+        let f: Vec<f64> = l.split_whitespace().map(|x| x.parse().unwrap()).collect();
+        let (d, rho, x) = (f[2], f[3], [f[4], f[5], f[6]]);
+        assert!(
+            geo.solid_distance(x) >= 0.5 * d,
+            "particle {l} touches a wall"
+        );
+        mass += rho * std::f64::consts::PI / 6.0 * d.powi(3);
+        n += 1;
+    }
+    assert_eq!(n, meta.parcels);
+    assert!((mass / hm.fill_mass - 1.0).abs() < 1e-9);
+    let input = std::fs::read_to_string(dir.path().join("in.liggghts")).unwrap();
+    let gate_at = input.find("unfix           walls").expect("gate opening");
+    let after = &input[gate_at..];
+    assert!(
+        after.contains("meshes mesh_hopper\n")
+            && !after.lines().nth(1).unwrap().contains("orifice_gate")
+    );
+    assert!(input[..gate_at].contains("n_meshes 2 meshes mesh_hopper mesh_orifice_gate"));
+    for m in ["meshes/hopper.stl", "meshes/orifice_gate.stl"] {
+        assert!(dir.path().join(m).exists(), "{m}");
+    }
+}
+
+/// The MPPICFoam export: stage 1's cellSet has the gate cells removed,
+/// stage 2's has them; every initial parcel's cell label is the subset-mesh
+/// index of a kept block cell, and its position lies in that cell.
+#[test]
+fn mppic_hopper_export_labels_parcels_with_subset_cells() {
+    let scene = scene();
+    let dir = tempfile::tempdir().unwrap();
+    mppic_hopper::export(&scene, dir.path(), &Default::default()).unwrap();
+    let set = |stage: &str| -> Vec<usize> {
+        foam::read_scalars(&dir.path().join(stage).join("system/cellSet.fluid"))
+            .unwrap()
+            .into_iter()
+            .map(|x| x as usize)
+            .collect()
+    };
+    let (s1, s2) = (set("stage1"), set("stage2"));
+    assert!(s1.len() < s2.len(), "{} vs {}", s1.len(), s2.len());
+    let (grid, _) = cpfd::geometry::Geometry::for_scene(&scene);
+    let pos = foam::read_list(
+        &dir.path()
+            .join("stage1/0.orig/lagrangian/kinematicCloud/positions"),
+        2,
+        4,
+    )
+    .unwrap();
+    assert_eq!(
+        pos.len(),
+        cpfd::solver::Simulation::new(&scene).unwrap().parcels.len()
+    );
+    for p in &pos {
+        let label = p[3] as usize;
+        let block = s1[label];
+        let ijk = grid.cell_ijk(block);
+        for a in 0..3 {
+            let lo = grid.origin[a] + ijk[a] as f64 * grid.h[a];
+            assert!(
+                p[a] >= lo - 1e-12 && p[a] <= lo + grid.h[a] + 1e-12,
+                "{p:?} not in cell {block}"
+            );
+        }
+    }
+}
+
+#[test]
+fn hopper_exports_refuse_a_case_without_a_gate() {
+    let mut scene = scene();
+    for s in &mut scene.solids {
+        s.remove_at = None;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let e = liggghts_hopper::export(&scene, dir.path(), &Default::default()).unwrap_err();
+    assert!(e.to_string().contains("no gate"), "{e}");
+    let e = mppic_hopper::export(&scene, dir.path(), &Default::default()).unwrap_err();
+    assert!(e.to_string().contains("no gate"), "{e}");
+}
