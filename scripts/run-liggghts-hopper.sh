@@ -24,7 +24,7 @@ cd "$out"
 rc=0
 # Not `-screen none`: LIGGGHTS 3.8's STL reader prints to the screen and
 # crashes when there is none.
-timed time.txt nice -n 10 liggghts -in in.liggghts -log log.liggghts -nocite > screen.txt 2>&1 || rc=$?
+timed time.txt bash -c 'exec nice -n 10 liggghts -in in.liggghts -log log.liggghts -nocite > screen.txt 2>&1' || rc=$?
 read -r wall cpu < time.txt
 steps=$(json_num export.json steps)
 write_run_json run.json liggghts "$wall" "$cpu" "$rc" 0 "$(json_num export.json parcels)" "$steps" log.liggghts

@@ -38,11 +38,11 @@ mesh "$out/stage2"
 cp -r "$out/stage1/0.orig" "$out/stage1/0"
 rc=0
 cd "$out/stage1"
-timed ../time1.txt nice -n 10 MPPICFoam > log.MPPICFoam 2>&1 || rc=$?
+timed ../time1.txt bash -c 'exec nice -n 10 MPPICFoam > log.MPPICFoam 2>&1' || rc=$?
 if [ "$rc" -eq 0 ]; then
     "$bin" mppic-continue "$case_file" "$out"
     cd "$out/stage2"
-    timed ../time2.txt nice -n 10 MPPICFoam > log.MPPICFoam 2>&1 || rc=$?
+    timed ../time2.txt bash -c 'exec nice -n 10 MPPICFoam > log.MPPICFoam 2>&1' || rc=$?
 fi
 cd "$out"
 read -r wall cpu < time1.txt

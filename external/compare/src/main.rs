@@ -62,9 +62,11 @@ enum Cmd {
         /// Override the output interval [s].
         #[arg(long)]
         write_interval: Option<f64>,
-        /// MPPICFoam packing model.
-        #[arg(long, value_enum, default_value = "implicit")]
-        packing: PackingArg,
+        /// MPPICFoam packing model (default: implicit for box cases; explicit
+        /// for hopper cases, where the implicit model blows up at the first
+        /// step of the θp 0.6 fill).
+        #[arg(long, value_enum)]
+        packing: Option<PackingArg>,
         /// MPPICFoam explicit packing: the factor e of its relative
         /// correction limiter (cpfd's own stress needs none).
         #[arg(long, default_value_t = 0.5)]
@@ -159,7 +161,12 @@ fn run(cli: Cli) -> Result<(), String> {
         } => {
             let (scene, _) = cpfd::case::load_case(&case).map_err(|e| e.to_string())?;
             let case_file = case.display().to_string();
-            let mppic_packing = match packing {
+            let default_packing = if scene.solids.is_empty() {
+                PackingArg::Implicit
+            } else {
+                PackingArg::Explicit
+            };
+            let mppic_packing = match packing.unwrap_or(default_packing) {
                 PackingArg::Explicit => mppic::Packing::Explicit { e: explicit_e },
                 PackingArg::Implicit => mppic::Packing::Implicit,
             };

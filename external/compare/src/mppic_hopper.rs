@@ -9,8 +9,8 @@
 //! into the wall patch `walls`. The gate is a two-stage run:
 //!
 //! * `stage1/`: the gate cells removed too (the gate is a staircase wall),
-//!   from 0 to the gate time; cpfd's initial parcels, each moved into the
-//!   nearest kept cell when the staircase removed its own;
+//!   from 0 to the gate time; cpfd's initial parcels that lie in kept
+//!   cells (those in removed cells are left out);
 //! * `stage2/`: the gate cells kept, from the gate time to the end. Its
 //!   initial parcels are stage 1's last ones (`cpfd-compare mppic-continue`
 //!   writes them with their cells in the stage-2 mesh); the air restarts at
@@ -29,8 +29,6 @@ use crate::scene_util;
 use cpfd::geometry::Geometry;
 use cpfd::grid::Grid;
 use cpfd::scene::{Boundary, Scene, WallSlip};
-use rand::{Rng, SeedableRng};
-use rand_pcg::Pcg64;
 use std::path::Path;
 
 const CODE: &str = "mppic";
@@ -81,48 +79,6 @@ fn block_cell(grid: &Grid, x: [f64; 3]) -> usize {
         ijk[a] = (f.max(0.0) as usize).min(grid.n[a] - 1);
     }
     grid.cell(ijk[0], ijk[1], ijk[2])
-}
-
-/// The kept cell of the 3×3×3 neighbourhood of `x`'s block cell whose
-/// centre is nearest to `x` (its own when kept).
-fn nearest_kept(grid: &Grid, keep: &[bool], x: [f64; 3]) -> Option<usize> {
-    let c = block_cell(grid, x);
-    if keep[c] {
-        return Some(c);
-    }
-    let ijk = grid.cell_ijk(c);
-    let mut best: Option<(f64, usize)> = None;
-    for dk in -1i64..=1 {
-        for dj in -1i64..=1 {
-            for di in -1i64..=1 {
-                let n = [di, dj, dk];
-                let mut q = [0usize; 3];
-                let mut ok = true;
-                for a in 0..3 {
-                    let v = ijk[a] as i64 + n[a];
-                    if v < 0 || v >= grid.n[a] as i64 {
-                        ok = false;
-                    } else {
-                        q[a] = v as usize;
-                    }
-                }
-                if !ok {
-                    continue;
-                }
-                let cc = grid.cell(q[0], q[1], q[2]);
-                if !keep[cc] {
-                    continue;
-                }
-                let d2: f64 = (0..3)
-                    .map(|a| (grid.origin[a] + (q[a] as f64 + 0.5) * grid.h[a] - x[a]).powi(2))
-                    .sum();
-                if best.is_none_or(|b| d2 < b.0) {
-                    best = Some((d2, cc));
-                }
-            }
-        }
-    }
-    best.map(|b| b.1)
 }
 
 fn cell_set(keep: &[bool]) -> String {
@@ -432,49 +388,52 @@ pub fn export(scene: &Scene, out: &Path, opt: &Options) -> Result<ExportMeta> {
         &mut scratch,
     )?;
 
-    // Stage 1's parcels: cpfd's own, in kept cells.
+    // Stage 1's parcels: cpfd's own, those in kept cells. Moving the others
+    // into the nearest kept cell over-fills those cells (θp up to 1.5 at the
+    // cone, which blows up MPPICFoam's packing model at the first step), so
+    // they are left out.
     let parcels = scene_util::initial_parcels(scene);
     let idx1 = subset_index(&keep1);
-    let mut rng = Pcg64::seed_from_u64(scene.seed ^ 0x5AB5_E7);
-    let mut moved = 0;
     let mut cloud = Cloud::default();
     let mut cells = Vec::new();
+    let (mut dropped, mut dropped_mass, mut mass) = (0, 0.0, 0.0);
     for p in 0..parcels.len() {
-        let mut x = parcels.pos[p];
-        let c = nearest_kept(&grid, &keep1, x).ok_or_else(|| {
-            Error::Other(format!("parcel {p} at {x:?} has no fluid cell near it"))
-        })?;
-        if c != block_cell(&grid, x) {
-            moved += 1;
-            let ijk = grid.cell_ijk(c);
-            x = [0, 1, 2].map(|a| {
-                grid.origin[a] + (ijk[a] as f64 + 0.1 + 0.8 * rng.gen::<f64>()) * grid.h[a]
-            });
-        }
-        cells.push(idx1[c].expect("kept"));
+        let x = parcels.pos[p];
+        let rho = scene.species[parcels.species[p] as usize].density;
+        let m = parcels.np[p] * rho * std::f64::consts::PI / 6.0 * parcels.diameter[p].powi(3);
+        let Some(c) = idx1[block_cell(&grid, x)] else {
+            dropped += 1;
+            dropped_mass += m;
+            continue;
+        };
+        mass += m;
+        cells.push(c);
         cloud.pos.push(x);
         cloud.vel.push(parcels.vel[p]);
         cloud.d.push(parcels.diameter[p]);
-        cloud
-            .rho
-            .push(scene.species[parcels.species[p] as usize].density);
+        cloud.rho.push(rho);
         cloud.n.push(parcels.np[p]);
         cloud.type_id.push(parcels.species[p] as f64);
     }
     write_cloud(&s1, "0.orig", &cloud, &cells)?;
     notes.push(format!(
-        "parcels: cpfd's {} initial parcels; {moved} of them lay in a cell the staircase removed and were moved into \
-         the nearest kept cell (mass kept)",
-        parcels.len()
+        "parcels: cpfd's initial parcels in the kept cells, {} of {}; the {dropped} in cells the staircase removed \
+         ({:.5} kg of {:.5} kg) are left out (moved into the nearest kept cell they over-fill it to θp ≈ 1.5)",
+        cloud.pos.len(),
+        parcels.len(),
+        dropped_mass,
+        mass + dropped_mass
     ));
+    let mut hm = hm;
+    hm.fill_mass = mass;
     let meta = ExportMeta {
         code: CODE.into(),
         case_name: scene.name.clone(),
         case_file: opt.case_file.clone(),
         species: scene.species.iter().map(|s| s.name.clone()).collect(),
         cells: n2,
-        parcels: parcels.len(),
-        real_particles: parcels.np.iter().sum(),
+        parcels: cloud.pos.len(),
+        real_particles: cloud.n.iter().sum(),
         dt,
         steps: (end / dt).round() as u64,
         end_time: end,
