@@ -3,7 +3,8 @@
 //! Fixtures in tests/fixtures/hopper are real outputs, kept small (see its
 //! README): `liggghts/` a LIGGGHTS run of cases/ci_hopper_sand.toml
 //! (coarse-grain 3, E 1 MPa, the fill below 3 cm, to 0.45 s), `cpfd/` the
-//! time and discharge-plane columns of cpfd's monitors.csv of the same case.
+//! time and discharge-plane columns of cpfd's monitors.csv of the same case,
+//! `mppic/` three time folders of an MPPICFoam run of tests/cases/hopper_tiny.toml.
 
 use compare::discharge::{self, Series, Spec};
 use compare::hopper::{self, HopperMeta};
@@ -102,6 +103,16 @@ fn cli() -> Command {
     Command::new(env!("CARGO_BIN_EXE_cpfd-compare"))
 }
 
+/// `cpfd-compare discharge --spec SPEC --run R…`.
+fn discharge_cli(spec: &Path, runs: &[&str]) -> std::process::Output {
+    let mut c = cli();
+    c.args(["discharge", "--spec"]).arg(spec);
+    for r in runs {
+        c.args(["--run", r]);
+    }
+    c.output().unwrap()
+}
+
 fn write_spec(dir: &Path, body: &str) -> PathBuf {
     let case = root().join(HOPPER);
     let text = format!(
@@ -145,12 +156,7 @@ fn discharge_cli_exits_non_zero_outside_tolerance() {
         dir.path(),
         "[[theory]]\nrun = \"liggghts\"\ntolerance = 0.10\n",
     );
-    let o = cli()
-        .args(["discharge", "--spec"])
-        .arg(&spec)
-        .args(["--run", &run_l])
-        .output()
-        .unwrap();
+    let o = discharge_cli(&spec, &[&run_l]);
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("outside tolerance"));
 
@@ -160,20 +166,10 @@ fn discharge_cli_exits_non_zero_outside_tolerance() {
         dir.path(),
         "[[pair]]\na = \"cpfd\"\nb = \"liggghts\"\ntolerance = 0.15\n",
     );
-    let o = cli()
-        .args(["discharge", "--spec"])
-        .arg(&spec)
-        .args(["--run", &run_l, "--run", &run_c])
-        .output()
-        .unwrap();
+    let o = discharge_cli(&spec, &[&run_l, &run_c]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let spec = write_spec(dir.path(), "[[theory]]\nrun = \"cpfd\"\ntolerance = 0.20\n");
-    let o = cli()
-        .args(["discharge", "--spec"])
-        .arg(&spec)
-        .args(["--run", &run_l, "--run", &run_c])
-        .output()
-        .unwrap();
+    let o = discharge_cli(&spec, &[&run_l, &run_c]);
     assert!(
         !o.status.success(),
         "{}",
@@ -186,12 +182,7 @@ fn discharge_cli_exits_non_zero_outside_tolerance() {
         dir.path(),
         "[[pair]]\na = \"cpfd\"\nb = \"mppic\"\ntolerance = 0.15\n",
     );
-    let o = cli()
-        .args(["discharge", "--spec"])
-        .arg(&spec)
-        .args(["--run", &run_c])
-        .output()
-        .unwrap();
+    let o = discharge_cli(&spec, &[&run_c]);
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("was not given"));
 }
@@ -256,8 +247,8 @@ fn liggghts_hopper_export_places_particles_in_the_open_and_opens_the_gate() {
 }
 
 /// The MPPICFoam export: stage 1's cellSet has the gate cells removed,
-/// stage 2's has them; every initial parcel's cell label is the subset-mesh
-/// index of a kept block cell, and its position lies in that cell.
+/// stage 2's has them; the initial parcels are cpfd's own that lie in kept
+/// cells, each labelled with the subset-mesh index of its cell.
 #[test]
 fn mppic_hopper_export_labels_parcels_with_subset_cells() {
     let scene = scene();
@@ -280,10 +271,25 @@ fn mppic_hopper_export_labels_parcels_with_subset_cells() {
         4,
     )
     .unwrap();
-    assert_eq!(
-        pos.len(),
-        cpfd::solver::Simulation::new(&scene).unwrap().parcels.len()
-    );
+    // Exactly cpfd's parcels that lie in kept cells, in order, unmoved.
+    let sim = cpfd::solver::Simulation::new(&scene).unwrap();
+    let kept: Vec<[f64; 3]> = sim
+        .parcels
+        .pos
+        .iter()
+        .filter(|x| {
+            let c = (0..3)
+                .map(|a| ((x[a] - grid.origin[a]) / grid.h[a]).floor() as usize)
+                .collect::<Vec<_>>();
+            s1.binary_search(&grid.cell(c[0], c[1], c[2])).is_ok()
+        })
+        .copied()
+        .collect();
+    assert_eq!(pos.len(), kept.len());
+    assert!(kept.len() < sim.parcels.len());
+    for (p, k) in pos.iter().zip(&kept) {
+        assert!((0..3).all(|a| (p[a] - k[a]).abs() <= 1e-12 * (1.0 + k[a].abs())));
+    }
     for p in &pos {
         let label = p[3] as usize;
         let block = s1[label];
@@ -309,4 +315,22 @@ fn hopper_exports_refuse_a_case_without_a_gate() {
     assert!(e.to_string().contains("no gate"), "{e}");
     let e = mppic_hopper::export(&scene, dir.path(), &Default::default()).unwrap_err();
     assert!(e.to_string().contains("no gate"), "{e}");
+}
+
+/// The MPPICFoam fixture (a run of tests/cases/hopper_tiny.toml, 466
+/// parcels; three of its time folders, the parcel fields the reader needs):
+/// the discharged mass is the one that run's own discharge.csv gave from all
+/// its folders (0 at 0 s, 0.33750 g at 0.39 s, 0.38943 g at 0.42 s).
+#[test]
+fn mppic_fixture_reads_the_mass_below_the_plane() {
+    let dir = fixtures().join("mppic");
+    let hm = HopperMeta::read(&dir).unwrap();
+    assert_eq!(hm.case_name, "hopper_tiny");
+    let s = discharge::read_run(&dir, &hm, "mppic").unwrap();
+    assert_eq!(s.code, "mppic");
+    assert_eq!(s.t, vec![0.0, 0.39, 0.42]);
+    let want = [0.0, 0.000_337_502_284_557_695, 0.000_389_425_712_950_935];
+    for (m, w) in s.mass_out.iter().zip(want) {
+        assert!((m - w).abs() < 1e-12, "{:?}", s.mass_out);
+    }
 }
