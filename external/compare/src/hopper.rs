@@ -152,15 +152,18 @@ pub struct WallStl {
 
 /// Writes each solid of the scene as its own ASCII STL, `DIR/<name>.stl`,
 /// from cpfd's own triangulation (`cpfd export-stl --split`), keeping only
-/// the triangles a particle can reach: those whose outer side (half a
-/// spacing along the outward normal from the centroid) is inside the
-/// domain, and for a permanent wall also outside the other permanent
-/// solids (the tube wall behind the gate stays). A gate keeps all its
-/// triangles inside the domain, also those inside the walls it closes:
-/// cutting its rim by the same test left a gap at the tube wall that
-/// coarse-grained particles slipped through. This leaves out the solids'
-/// outer faces and the clipping faces; the surfaces are then open, which
-/// DEM accepts.
+/// the *wetted* triangles: those whose outer side (half a spacing along the
+/// outward normal from the centroid) is inside the domain and open. A gate
+/// is tested against all solids, a permanent wall against the permanent
+/// solids only (so the tube wall behind the gate stays). Known defect: the
+/// gate's rim triangles over the tube wall are cut by the same test, which
+/// leaves a gap of up to about a spacing at the tube wall (2 of the 54 279
+/// coarse-grained particles of the CI hopper slipped through it before the
+/// gate opened); keeping them made LIGGGHTS 3.8 abort while setting up the
+/// gate mesh, without an error message. This leaves out
+/// the solids' outer faces and the clipping faces, which no particle
+/// reaches; the surfaces are then open, which DEM and snappyHexMesh
+/// accept.
 pub fn write_stls(scene: &Scene, dir: &Path, spacing: f64, margin: f64) -> Result<Vec<WallStl>> {
     let spec = ExportSpec {
         spacing: Some(spacing),
@@ -169,7 +172,8 @@ pub fn write_stls(scene: &Scene, dir: &Path, spacing: f64, margin: f64) -> Resul
         split: true,
     };
     let surfaces = wall_surfaces(scene, &spec).map_err(Error::Other)?;
-    let (grid, mut geo_open) = cpfd::geometry::Geometry::for_scene(scene);
+    let (grid, geo_closed) = cpfd::geometry::Geometry::for_scene(scene);
+    let mut geo_open = geo_closed.clone();
     let t_open = scene
         .solids
         .iter()
@@ -184,7 +188,7 @@ pub fn write_stls(scene: &Scene, dir: &Path, spacing: f64, margin: f64) -> Resul
             .solids
             .iter()
             .any(|b| b.name == s.name && b.remove_at.is_some());
-        let geo = &geo_open;
+        let geo = if gate { &geo_closed } else { &geo_open };
         let mut text = format!("solid {}\n", s.name);
         let mut kept = 0;
         for t in &s.mesh.triangles {
@@ -203,7 +207,7 @@ pub fn write_stls(scene: &Scene, dir: &Path, spacing: f64, margin: f64) -> Resul
             let n = n.map(|c| c / l);
             let c = [0, 1, 2].map(|a| (v[0][a] + v[1][a] + v[2][a]) / 3.0 + 0.5 * spacing * n[a]);
             let inside = (0..3).all(|a| c[a] > g.origin[a] && c[a] < g.origin[a] + g.size[a]);
-            if !inside || (!gate && geo.solid_distance(c) <= 0.0) {
+            if !inside || geo.solid_distance(c) <= 0.0 {
                 continue;
             }
             kept += 1;
