@@ -377,16 +377,24 @@ impl Spec {
     pub fn read(path: &Path) -> Result<Spec> {
         let text = read_file(path)?;
         let s: Spec = toml::from_str(&text).map_err(|e| Error::parse(path, e.to_string()))?;
-        if !(s.t_end > s.t_start) {
+        if s.t_start.is_nan() || s.t_end.is_nan() || s.t_end <= s.t_start {
             return Err(Error::parse(path, "t_end must be after t_start"));
         }
-        for p in &s.pair {
-            if !(p.tolerance > 0.0) {
-                return Err(Error::parse(
-                    path,
-                    format!("pair {}–{}: tolerance must be > 0", p.a, p.b),
-                ));
-            }
+        let bad = |t: f64| t.is_nan() || t <= 0.0;
+        if let Some(p) = s.pair.iter().find(|p| bad(p.tolerance)) {
+            return Err(Error::parse(
+                path,
+                format!("pair {}–{}: tolerance must be > 0", p.a, p.b),
+            ));
+        }
+        if let Some(t) = s.theory.iter().find(|t| bad(t.tolerance)) {
+            return Err(Error::parse(
+                path,
+                format!("theory {}: tolerance must be > 0", t.run),
+            ));
+        }
+        if s.windows == 0 {
+            return Err(Error::parse(path, "windows must be ≥ 1"));
         }
         Ok(s)
     }

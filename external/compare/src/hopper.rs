@@ -201,7 +201,7 @@ pub fn write_stls(scene: &Scene, dir: &Path, spacing: f64, margin: f64) -> Resul
                 e1[0] * e2[1] - e1[1] * e2[0],
             ];
             let l = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
-            if !(l > 0.0) {
+            if l.is_nan() || l <= 0.0 {
                 continue;
             }
             let n = n.map(|c| c / l);

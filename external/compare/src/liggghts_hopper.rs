@@ -169,7 +169,7 @@ fn insert(
     clear: f64,
     seed: u64,
 ) -> Result<Vec<Grain>> {
-    let mut rng = Pcg64::seed_from_u64(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ 0x4077_E5);
+    let mut rng = Pcg64::seed_from_u64(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ 0x0040_77E5);
     diameters.sort_by(|a, b| b.total_cmp(a));
     let dmax = diameters.first().copied().unwrap_or(0.0);
     let size = [0, 1, 2].map(|a| hi[a] - lo[a]);
@@ -263,7 +263,7 @@ pub fn export(scene: &Scene, out: &Path, opt: &Options) -> Result<ExportMeta> {
     }
     let mean_vol = std::f64::consts::PI / 6.0 * cg.powi(3) * smp.moment(3);
     let n = (mass / (sp.density * mean_vol)).round() as usize;
-    let mut rng = Pcg64::seed_from_u64(scene.seed ^ 0xC0A7_5E);
+    let mut rng = Pcg64::seed_from_u64(scene.seed ^ 0x00C0_A75E);
     let diameters: Vec<f64> = (0..n).map(|_| cg * smp.sample(rng.gen::<f64>())).collect();
     let v_solid: f64 = diameters
         .iter()
