@@ -199,6 +199,18 @@ fn bad_specs_are_refused() {
     )
     .unwrap();
     assert!(Spec::read(&p).is_err());
+    let bev = "[beverloo]\nc = 0.58\nk = 1.5\nbulk_fraction = 0.64\norifice = 0.01\ncone_half_angle_deg = 30\nphi_d_deg = 45\n";
+    let head = "case = \"x\"\nt_start = 0.4\nt_end = 0.5\n";
+    std::fs::write(
+        &p,
+        format!("{head}{bev}[[theory]]\nrun = \"a\"\ntolerance = 0\n"),
+    )
+    .unwrap();
+    let e = Spec::read(&p).unwrap_err().to_string();
+    assert!(e.contains("tolerance must be > 0"), "{e}");
+    std::fs::write(&p, format!("{head}windows = 0\n{bev}")).unwrap();
+    let e = Spec::read(&p).unwrap_err().to_string();
+    assert!(e.contains("windows"), "{e}");
 }
 
 /// The LIGGGHTS export: every particle starts a radius clear of every wall
