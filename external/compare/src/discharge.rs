@@ -170,7 +170,9 @@ pub fn read_cpfd(dir: &Path, hm: &HopperMeta, label: &str) -> Result<Series> {
     if let Ok(s) = read_file(&dir.join("summary.json")) {
         if let Ok(v) = serde_json::from_str::<serde_json::Value>(&s) {
             wall = v["wall_time"].as_f64();
-            particles = v["parcels_present"].as_u64().map(|p| p as usize);
+            particles = v["balance"]["parcels_injected"]
+                .as_u64()
+                .map(|p| p as usize);
             cores = v["threads"].as_f64();
         }
     }
