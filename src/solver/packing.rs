@@ -66,6 +66,11 @@ const CG_MAX_ITERATIONS: usize = 500;
 /// steps without leaving the physical range.
 const MAX_DECREASE: f64 = 1e-3;
 
+/// Cut cells whose open volume is below this fraction of a cell are
+/// slivers for the stress: their predicted θ is merged with their
+/// neighbours' (see [`Packing::predict`]).
+pub const SMALL_CELL: f64 = 0.2;
+
 /// Neighbour of a cell across one of its six faces.
 #[derive(Debug, Clone, Copy)]
 struct Link {
@@ -242,6 +247,35 @@ impl Packing {
                 }
                 *ts = (theta_p[c] - dt * div / cell_open[c]).clamp(0.0, 1.0 - 1e-9);
             });
+        // Slivers: a cut cell a few per cent open holds a parcel or two, so
+        // its θp is sampling noise; it takes the open-volume-weighted mean of
+        // itself and its linked neighbours (cell merging for the stress).
+        {
+            let (ts, x) = (&self.theta_star, &mut self.x);
+            x.par_iter_mut().enumerate().for_each(|(c, xc)| {
+                let o = cell_open[c];
+                if o <= 0.0 || o >= SMALL_CELL {
+                    return;
+                }
+                let (mut num, mut den) = (o * ts[c], o);
+                for l in links[c].iter().flatten() {
+                    let nb = l.cell as usize;
+                    num += cell_open[nb] * ts[nb];
+                    den += cell_open[nb];
+                }
+                *xc = num / den;
+            });
+            let x = &self.x;
+            self.theta_star
+                .par_iter_mut()
+                .enumerate()
+                .for_each(|(c, t)| {
+                    let o = cell_open[c];
+                    if o > 0.0 && o < SMALL_CELL {
+                        *t = x[c];
+                    }
+                });
+        }
     }
 
     /// Solves for θ̂ and τ(θ̂), given θ* (from [`Packing::predict`]) and the
@@ -587,6 +621,22 @@ mod tests {
             out.tau[0],
             wall.tau[0]
         );
+    }
+
+    /// A sliver (a cut cell under `SMALL_CELL` open) takes the open-volume
+    /// weighted mean θ* of itself and its linked neighbours; other cells keep
+    /// their own. Reference: the merging rule of `Packing::predict`.
+    #[test]
+    fn a_sliver_takes_the_merged_prediction() {
+        let (g, mut open, fo) = column(3);
+        open[2] = 0.05;
+        let mut pk = Packing::new(&g, &open, &fo, [[false; 2]; 3]);
+        let tp = [0.6, 0.62, 0.2];
+        let zero = [vec![0.0; 3], vec![0.0; 3], vec![0.0; g.nfaces(2)]];
+        pk.predict(&g, &open, &fo, &tp, &zero, &zero, 1e-3);
+        assert_eq!(&pk.theta_star[..2], &tp[..2]);
+        let merged = (0.05 * 0.2 + 1.0 * 0.62) / 1.05;
+        approx::assert_relative_eq!(pk.theta_star[2], merged, max_relative = 1e-14);
     }
 
     /// With no dense cell the solve does nothing: τ = τ(θ*).
