@@ -14,8 +14,8 @@
 //!   the solids mass balances to round-off.
 //!
 //! The first test (in CI) runs the case until shortly after the gate
-//! opens and checks the guarantees; the second runs it to its end and checks
-//! the physics targets. The second is a KNOWN FAILURE at this commit (see its
+//! opens and checks the guarantees and the air pressure before opening; the
+//! second runs it to its end and checks the discharge targets too. The second is a KNOWN FAILURE at this commit (see its
 //! `ignore` reason for the measured numbers) and takes ≈ 10 min.
 
 use std::path::Path;
@@ -99,10 +99,12 @@ fn run_hopper(
 
 /// Reference: the wall guarantee and exact solids mass (method.md §4–5); the
 /// gate holds every grain until it opens (0.3 s) and sand leaves through
-/// the orifice after it.
+/// the orifice after it; before it opens the air is hydrostatic (see
+/// `assert_air_is_hydrostatic_before_the_gate`).
 #[test]
 fn hopper_gate_holds_then_sand_flows_and_no_parcel_enters_a_wall() {
-    let (_, summary, header, rows) = run_hopper(Some(0.45), "short");
+    let (scene, summary, header, rows) = run_hopper(Some(0.45), "short");
+    assert_air_is_hydrostatic_before_the_gate(&scene, &header, &rows);
     let col = |name: &str| {
         header
             .iter()
@@ -129,7 +131,7 @@ fn hopper_gate_holds_then_sand_flows_and_no_parcel_enters_a_wall() {
 }
 
 #[test]
-#[ignore = "KNOWN FAILURE (issue 4), measured at commit e041329 (docs/validation/hopper.md): the air pressure before opening is −20 % off the air column at z = 1.25 cm (1.010 vs 1.265 Pa) and −22 % at 4 cm (the cut-cell slivers at the wall keep parcels moving); the discharge is steady but too fast, 0.0589 kg/s against Beverloo × cone 0.0338 kg/s (+74 %), windows 0.0621, 0.0567, 0.0549 kg/s (spread 6.9 %); ≈ 20 min"]
+#[ignore = "KNOWN FAILURE (issue 4), measured at commit f4cccf0 (docs/validation/hopper.md): the air before opening is hydrostatic (−0.12 % at 1.25 cm), but the discharge is steady and too fast, 0.0614 kg/s against Beverloo × cone 0.0338 kg/s (+82 %), windows 0.0639, 0.0627, 0.0564 kg/s (spread 8.1 %); ≈ 20 min"]
 fn hopper_discharges_at_a_constant_beverloo_rate_with_hydrostatic_air_before() {
     let (scene, _, header, rows) = run_hopper(None, "full");
     let col = |name: &str| {
@@ -140,36 +142,8 @@ fn hopper_discharges_at_a_constant_beverloo_rate_with_hydrostatic_air_before() {
     };
     let (it, ih, iflux) = (col("time"), col("in_hopper"), col("orifice_flux"));
 
-    // 1. Hydrostatic air before the gate opens (the mean over its last 20 ms).
-    let t_open = 0.3;
-    let h_top = scene.grid.origin[2] + scene.grid.size[2];
-    let rho_f = scene.fluid.unwrap().density;
-    for (name, z) in [
-        ("p_z1_25cm", 0.0125),
-        ("p_z4cm", 0.04),
-        ("p_z7cm", 0.07),
-        ("p_z10cm", 0.10),
-    ] {
-        let ip = col(name);
-        let before: Vec<f64> = rows
-            .iter()
-            .filter(|r| r[it] > t_open - 0.02 && r[it] < t_open - 1e-9)
-            .map(|r| r[ip])
-            .collect();
-        assert!(!before.is_empty());
-        let p = before.iter().sum::<f64>() / before.len() as f64;
-        let hydro = rho_f * G * (h_top - z);
-        let err = (p - hydro) / hydro;
-        eprintln!(
-            "pressure at z = {z} m before opening: {p:.5} Pa, air column {hydro:.5} Pa ({:+.2} %)",
-            100.0 * err
-        );
-        assert!(
-            err.abs() < 0.01,
-            "{name}: {p} Pa vs {hydro} Pa ({:+.2} %)",
-            100.0 * err
-        );
-    }
+    // 1. Hydrostatic air before the gate opens.
+    assert_air_is_hydrostatic_before_the_gate(&scene, &header, &rows);
 
     // 2.–3. Discharged mass (downward crossings of the plane in the tube)
     // while the fill is above one silo diameter (3 cm above the cone top,
@@ -179,7 +153,7 @@ fn hopper_discharges_at_a_constant_beverloo_rate_with_hydrostatic_air_before() {
     let cone =
         std::f64::consts::PI * 0.01732 / 3.0 * (0.005f64.powi(2) + 0.005 * r_bin + r_bin * r_bin);
     let m_one_d = rho_bulk * (cone + std::f64::consts::PI * r_bin * r_bin * 2.0 * r_bin);
-    let t0 = t_open + 0.1; // after the start-up transient
+    let t0 = 0.3 + 0.1; // the gate time, then the start-up transient
     let flowing: Vec<(f64, f64)> = rows
         .iter()
         .filter(|r| r[it] >= t0 && r[ih] > m_one_d)
@@ -221,4 +195,51 @@ fn hopper_discharges_at_a_constant_beverloo_rate_with_hydrostatic_air_before() {
         (rate / w_bev - 1.0).abs() < 0.2,
         "rate {rate} kg/s vs Beverloo {w_bev} kg/s"
     );
+}
+
+/// Target: before the gate opens, the gas pressure along the axis is the
+/// hydrostatic pressure of *air*, `ρf g (H − z)` above the top's 0 Pa, within
+/// 1 % (targets.md, "Hopper discharge"), as the mean of the monitor over the
+/// last 20 ms before the gate time (0.3 s).
+fn assert_air_is_hydrostatic_before_the_gate(
+    scene: &cpfd::scene::Scene,
+    header: &[String],
+    rows: &[Vec<f64>],
+) {
+    let col = |name: &str| {
+        header
+            .iter()
+            .position(|h| h.starts_with(&format!("{name} ")))
+            .unwrap_or_else(|| panic!("no column {name}"))
+    };
+    let it = col("time");
+    let t_open = 0.3;
+    let h_top = scene.grid.origin[2] + scene.grid.size[2];
+    let rho_f = scene.fluid.unwrap().density;
+    for (name, z) in [
+        ("p_z1_25cm", 0.0125),
+        ("p_z4cm", 0.04),
+        ("p_z7cm", 0.07),
+        ("p_z10cm", 0.10),
+    ] {
+        let ip = col(name);
+        let before: Vec<f64> = rows
+            .iter()
+            .filter(|r| r[it] > t_open - 0.02 && r[it] < t_open - 1e-9)
+            .map(|r| r[ip])
+            .collect();
+        assert!(!before.is_empty());
+        let p = before.iter().sum::<f64>() / before.len() as f64;
+        let hydro = rho_f * G * (h_top - z);
+        let err = (p - hydro) / hydro;
+        eprintln!(
+            "pressure at z = {z} m before opening: {p:.5} Pa, air column {hydro:.5} Pa ({:+.2} %)",
+            100.0 * err
+        );
+        assert!(
+            err.abs() < 0.01,
+            "{name}: {p} Pa vs {hydro} Pa ({:+.2} %)",
+            100.0 * err
+        );
+    }
 }
