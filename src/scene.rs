@@ -498,4 +498,22 @@ pub enum MonitorKind {
         /// Concentration of the sediment [-] (θcp).
         sediment: f64,
     },
+    /// Kinetic energy [J] of the solids (all species or one) whose parcels
+    /// are inside the box: Σ ½ m_parcel |u_p|², and their mass-weighted rms
+    /// speed [m/s].
+    KineticEnergy {
+        min: Vec3,
+        max: Vec3,
+        species: Option<usize>,
+    },
+    /// Extent of the solids inside the box along `axis` [m]: the coordinate
+    /// below which the fraction `fraction` of their mass lies (`low`) and the
+    /// one above which `fraction` lies (`high`); NaN when the box holds none.
+    SolidsExtent {
+        min: Vec3,
+        max: Vec3,
+        axis: usize,
+        fraction: f64,
+        species: Option<usize>,
+    },
 }

@@ -355,6 +355,20 @@ pub enum RawMonitor {
         large: Option<String>,
         points: Option<i64>,
     },
+    KineticEnergy {
+        name: String,
+        min: QVec,
+        max: QVec,
+        species: Option<String>,
+    },
+    SolidsExtent {
+        name: String,
+        min: QVec,
+        max: QVec,
+        axis: RawAxis,
+        fraction: Option<f64>,
+        species: Option<String>,
+    },
 }
 
 impl RawMonitor {
@@ -364,7 +378,9 @@ impl RawMonitor {
             | RawMonitor::SolidsFlux { name, .. }
             | RawMonitor::Pressure { name, .. }
             | RawMonitor::VolumeFractionLine { name, .. }
-            | RawMonitor::Interfaces { name, .. } => name,
+            | RawMonitor::Interfaces { name, .. }
+            | RawMonitor::KineticEnergy { name, .. }
+            | RawMonitor::SolidsExtent { name, .. } => name,
         }
     }
 }

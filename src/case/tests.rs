@@ -605,6 +605,54 @@ fn output_section() {
 }
 
 #[test]
+fn kinetic_energy_and_solids_extent_monitors() {
+    let s = ok(&with_particles(
+        r#"
+[[monitor]]
+name = "ke"
+type = "kinetic_energy"
+min = [0, 0, 0]
+max = [0.02, 0.02, 0.05]
+[[monitor]]
+name = "front"
+type = "solids_extent"
+min = [0, 0, 0.01]
+max = [0.02, 0.02, 0.05]
+axis = "z"
+fraction = 0.02
+species = "glass"
+"#,
+    ));
+    let k: Vec<_> = s.monitors.iter().map(|m| m.kind.clone()).collect();
+    assert_eq!(
+        k,
+        vec![
+            MonitorKind::KineticEnergy {
+                min: [0.0; 3],
+                max: [0.02, 0.02, 0.05],
+                species: None
+            },
+            MonitorKind::SolidsExtent {
+                min: [0.0, 0.0, 0.01],
+                max: [0.02, 0.02, 0.05],
+                axis: 2,
+                fraction: 0.02,
+                species: Some(0)
+            },
+        ]
+    );
+    let m = |body: &str| with_particles(&format!("[[monitor]]\n{body}\n"));
+    assert_err(
+        &m("name = \"f\"\ntype = \"solids_extent\"\nmin = [0, 0, 0]\nmax = [0.02, 0.02, 0.05]\naxis = \"z\"\nfraction = 0.5"),
+        &["`monitor[0].fraction` = 0.5", "[0, 0.5)"],
+    );
+    assert_err(
+        &m("name = \"f\"\ntype = \"kinetic_energy\"\nmin = [0, 0, 0.05]\nmax = [0.02, 0.02, 0.01]"),
+        &["`monitor[0].max", "greater than min"],
+    );
+}
+
+#[test]
 fn monitor_section() {
     let s = ok(&with_particles(
         r#"

@@ -607,25 +607,63 @@ pub fn build_scene(src: &Source, raw: RawCase) -> R<Scene> {
                 .map(|n| lookup_species(&mp.k("species"), n))
                 .transpose()
         };
+        let monitor_box = |min: &QVec, max: &QVec| -> R<(Vec3, Vec3)> {
+            let min = point_inside(&mp.k("min"), c.qvec(&mp.k("min"), min, Dimension::Length)?)?;
+            let max = point_inside(&mp.k("max"), c.qvec(&mp.k("max"), max, Dimension::Length)?)?;
+            for a in 0..3 {
+                if min[a] >= max[a] {
+                    return Err(c.err(
+                        &mp.k("max").i(a),
+                        "max must be greater than min on every axis",
+                    ));
+                }
+            }
+            Ok((min, max))
+        };
+        let axis_index = |a: &RawAxis| match a {
+            RawAxis::X => 0,
+            RawAxis::Y => 1,
+            RawAxis::Z => 2,
+        };
         let kind = match m {
             RawMonitor::SolidsMass {
                 min, max, species, ..
             } => {
-                let min =
-                    point_inside(&mp.k("min"), c.qvec(&mp.k("min"), min, Dimension::Length)?)?;
-                let max =
-                    point_inside(&mp.k("max"), c.qvec(&mp.k("max"), max, Dimension::Length)?)?;
-                for a in 0..3 {
-                    if min[a] >= max[a] {
-                        return Err(c.err(
-                            &mp.k("max").i(a),
-                            "max must be greater than min on every axis",
-                        ));
-                    }
-                }
+                let (min, max) = monitor_box(min, max)?;
                 MonitorKind::SolidsMass {
                     min,
                     max,
+                    species: opt_species(species)?,
+                }
+            }
+            RawMonitor::KineticEnergy {
+                min, max, species, ..
+            } => {
+                let (min, max) = monitor_box(min, max)?;
+                MonitorKind::KineticEnergy {
+                    min,
+                    max,
+                    species: opt_species(species)?,
+                }
+            }
+            RawMonitor::SolidsExtent {
+                min,
+                max,
+                axis,
+                fraction,
+                species,
+                ..
+            } => {
+                let (min, max) = monitor_box(min, max)?;
+                let fraction = fraction.unwrap_or(0.01);
+                if !(fraction >= 0.0 && fraction < 0.5) {
+                    return Err(c.err(&mp.k("fraction"), "must be a mass fraction in [0, 0.5)"));
+                }
+                MonitorKind::SolidsExtent {
+                    min,
+                    max,
+                    axis: axis_index(axis),
+                    fraction,
                     species: opt_species(species)?,
                 }
             }
@@ -635,11 +673,7 @@ pub fn build_scene(src: &Source, raw: RawCase) -> R<Scene> {
                 species,
                 ..
             } => {
-                let a = match axis {
-                    RawAxis::X => 0,
-                    RawAxis::Y => 1,
-                    RawAxis::Z => 2,
-                };
+                let a = axis_index(axis);
                 let pos = c.q(&mp.k("position"), position, Dimension::Length)?;
                 if pos < domain.lo[a] - domain.tol(a) || pos > domain.hi[a] + domain.tol(a) {
                     return Err(c.err(

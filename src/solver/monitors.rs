@@ -46,6 +46,36 @@ fn layer_profile(g: &Grid, open: &[f64], field: &[f64], z: &[f64]) -> Vec<f64> {
         .collect()
 }
 
+fn in_box(x: Vec3, min: &Vec3, max: &Vec3) -> bool {
+    (0..3).all(|a| x[a] >= min[a] && x[a] <= max[a])
+}
+
+/// The coordinates below which the mass fraction `f` of `(x, mass)` lies and
+/// above which `f` lies (the lowest and highest `x` for `f` = 0); NaN for
+/// none. Sorts `xm` by `x`.
+fn mass_quantiles(xm: &mut [(f64, f64)], f: f64) -> (f64, f64) {
+    if xm.is_empty() {
+        return (f64::NAN, f64::NAN);
+    }
+    xm.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let total: f64 = xm.iter().map(|e| e.1).sum();
+    let first_past = |it: &mut dyn Iterator<Item = &(f64, f64)>| {
+        let mut acc = 0.0;
+        let mut last = f64::NAN;
+        for &(x, m) in it {
+            last = x;
+            acc += m;
+            if acc > f * total {
+                break;
+            }
+        }
+        last
+    };
+    let low = first_past(&mut xm.iter());
+    let high = first_past(&mut xm.iter().rev());
+    (low, high)
+}
+
 /// Running state of the monitors (the cumulative fluxes).
 #[derive(Debug, Clone)]
 pub struct MonitorState {
@@ -102,6 +132,14 @@ impl MonitorState {
                         c.push((format!("{name}_lower"), "m"));
                     }
                     c.push((format!("{name}_sediment"), "m"));
+                }
+                MonitorKind::KineticEnergy { .. } => {
+                    c.push((name.clone(), "J"));
+                    c.push((format!("{name}_rms_speed"), "m/s"));
+                }
+                MonitorKind::SolidsExtent { .. } => {
+                    c.push((format!("{name}_low"), "m"));
+                    c.push((format!("{name}_high"), "m"));
                 }
             }
         }
@@ -189,8 +227,7 @@ impl super::Simulation {
                         if species.is_some_and(|sp| sp != p.species[i] as usize) {
                             continue;
                         }
-                        let x = p.pos[i];
-                        if (0..3).all(|a| x[a] >= min[a] && x[a] <= max[a]) {
+                        if in_box(p.pos[i], min, max) {
                             s += p.solids_volume(i) * self.rho_species[p.species[i] as usize];
                         }
                     }
@@ -264,11 +301,72 @@ impl super::Simulation {
                     }
                     out.push(found.sediment_top.unwrap_or(f64::NAN));
                 }
+                MonitorKind::KineticEnergy { min, max, species } => {
+                    let (mut m_sum, mut e) = (0.0, 0.0);
+                    for i in 0..p.len() {
+                        if species.is_some_and(|sp| sp != p.species[i] as usize)
+                            || !in_box(p.pos[i], min, max)
+                        {
+                            continue;
+                        }
+                        let mass = p.solids_volume(i) * self.rho_species[p.species[i] as usize];
+                        let v = p.vel[i];
+                        m_sum += mass;
+                        e += 0.5 * mass * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+                    }
+                    out.push(e);
+                    out.push(if m_sum > 0.0 {
+                        (2.0 * e / m_sum).sqrt()
+                    } else {
+                        0.0
+                    });
+                }
+                MonitorKind::SolidsExtent {
+                    min,
+                    max,
+                    axis,
+                    fraction,
+                    species,
+                } => {
+                    let mut xm: Vec<(f64, f64)> = (0..p.len())
+                        .filter(|&i| {
+                            !species.is_some_and(|sp| sp != p.species[i] as usize)
+                                && in_box(p.pos[i], min, max)
+                        })
+                        .map(|i| {
+                            (
+                                p.pos[i][*axis],
+                                p.solids_volume(i) * self.rho_species[p.species[i] as usize],
+                            )
+                        })
+                        .collect();
+                    let (low, high) = mass_quantiles(&mut xm, *fraction);
+                    out.push(low);
+                    out.push(high);
+                }
             }
         }
         self.monitors
             .last_cumulative
             .copy_from_slice(&self.monitors.cumulative);
         self.monitors.last_time = self.time;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::mass_quantiles;
+
+    /// Reference: the definition (first coordinate whose cumulative mass
+    /// from each end exceeds the fraction).
+    #[test]
+    fn mass_quantiles_pick_the_coordinate_past_the_fraction_from_each_end() {
+        let mut xm: Vec<(f64, f64)> = (0..100).rev().map(|i| (i as f64, 1.0)).collect();
+        assert_eq!(mass_quantiles(&mut xm, 0.0), (0.0, 99.0));
+        assert_eq!(mass_quantiles(&mut xm, 0.05), (5.0, 94.0));
+        // A heavy parcel carries the quantile.
+        let mut w = vec![(0.0, 1.0), (1.0, 10.0), (2.0, 1.0)];
+        assert_eq!(mass_quantiles(&mut w, 0.2), (1.0, 1.0));
+        assert!(mass_quantiles(&mut [], 0.1).0.is_nan());
     }
 }
