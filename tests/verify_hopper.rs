@@ -18,6 +18,8 @@
 //! the physics targets. The second is a KNOWN FAILURE at this commit (see its
 //! `ignore` reason for the measured numbers) and takes ≈ 10 min.
 
+mod common;
+
 use std::path::Path;
 
 const G: f64 = 9.81;
@@ -79,20 +81,9 @@ fn run_hopper(
         cpfd::driver::run(&scene, &text, &out, &opts, &mut check).unwrap_or_else(|e| panic!("{e}"));
     assert!(bad.is_empty(), "{bad:?}");
     assert!(steps > 100, "{steps}");
-    let b = summary.balance;
-    assert_eq!(b.parcels_lost, 0, "parcels lost");
-    assert!(
-        summary.solids_mass_balance_error.abs() < 1e-12 * b.mass_injected,
-        "mass balance error {:e} kg",
-        summary.solids_mass_balance_error
-    );
+    common::assert_no_loss_and_mass_balanced(&summary);
 
-    let csv = std::fs::read_to_string(out.join("monitors.csv")).unwrap();
-    let mut lines = csv.lines();
-    let header: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
-    let rows: Vec<Vec<f64>> = lines
-        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
-        .collect();
+    let (header, rows) = common::read_monitors(&out);
     let _ = std::fs::remove_dir_all(&out);
     (scene, summary, header, rows)
 }

@@ -9,6 +9,29 @@ use cpfd::solver::Simulation;
 
 pub const G: f64 = 9.81;
 
+/// The guarantees of a finished run (method.md §4–5): no parcel lost and
+/// the solids mass balanced to round-off.
+pub fn assert_no_loss_and_mass_balanced(summary: &cpfd::driver::Summary) {
+    let b = &summary.balance;
+    assert_eq!(b.parcels_lost, 0, "parcels lost");
+    assert!(
+        summary.solids_mass_balance_error.abs() < 1e-12 * b.mass_injected,
+        "mass balance error {:e} kg",
+        summary.solids_mass_balance_error
+    );
+}
+
+/// A run folder's monitors.csv: the header and the rows of values.
+pub fn read_monitors(out: &std::path::Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let csv = std::fs::read_to_string(out.join("monitors.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    (header, rows)
+}
+
 /// A closed box with walls, no particles, the given fluid.
 pub fn base_scene(size: Vec3, cells: [usize; 3], fluid: Option<FluidSpec>) -> Scene {
     Scene {
