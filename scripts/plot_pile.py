@@ -81,7 +81,7 @@ for row, (label, run) in zip(axs, runs):
         ax.scatter(x[:, 0], x[:, 2], s=1, c="tab:orange")
         r, s = angle(g)
         ax.plot([e[0] for e in s], [e[1] for e in s], "k-", lw=1, label="θp = ½ θcp")
-        ax.add_patch(plt.Rectangle((X0, 0.005), X1 - X0, 0.005, color="grey"))
+        ax.add_patch(plt.Rectangle((X0, 0.005), X1 - X0, 0.005, color="grey", zorder=0))
         ttl = "no heap" if r is None else f"{r[0]:.1f}° / {r[1]:.1f}°"
         ax.set_title(f"{label}, t = {tf:.1f} s: {ttl}", fontsize=9)
         ax.set_xlim(0, 0.1); ax.set_ylim(0, 0.05); ax.set_aspect("equal"); ax.set_xlabel("x [m]")

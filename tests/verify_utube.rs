@@ -466,7 +466,7 @@ fn ci_pile_without_friction_slumps() {
 /// Reference: targets.md "Angle of repose" (dry sand 30–35°; accepted
 /// 25°–40°), held for at least five formation times within 2°.
 #[test]
-#[ignore = "KNOWN FAILURE (issue 5), measured at this commit: no heap stands; the sand spreads over the whole plate as a layer and runs off its edges, with friction as without: mean slope angle 6.4° at 0.5 s, 1.0° at 1 s, no heap a cell above the plate from 1.8 s to 6 s (friction off: 3.0° at 0.5 s, none from 0.7 s); sand on the plate 3.67 g at 0.35 s, 1.22 g at 1 s, 0.80 g at 5.8 s (a 30° heap holds 4.3 g); the kinetic energy over the plate falls below 1e-3 of its peak only at 5.5 s (grains still dribble from the bin), so the run is not 5 formation times long either; 160 s"]
+#[ignore = "KNOWN FAILURE (issue 5), measured at this commit: no heap stands; the sand spreads over the whole plate as a layer and runs off its edges, with friction as without: mean slope angle 6.4° at 0.5 s, 1.0° at 1 s, no heap a cell above the plate from 1.8 s to 6 s (friction off: 3.0° at 0.5 s, none from 0.7 s); sand on the plate 3.67 g at 0.35 s, 1.22 g at 1 s, 0.80 g at 5.8 s (a 30° heap holds 4.3 g); the kinetic energy over the plate falls below 1e-3 of its peak for good only 5.44 s after the gate opened (grains still dribble from the bin), so the run is not 5 formation times long either; 160 s"]
 fn ci_pile_angle_of_repose_is_25_to_40_degrees_and_holds() {
     let r = pile_run();
     let (tf, a1, t2, a2) = pile_angles(r);
