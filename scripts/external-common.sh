@@ -50,3 +50,21 @@ timed() {
     rm -f "$file.raw"
     return $rc
 }
+
+# run_setup PROGRAM DEFAULT_CASE LABEL [CASE.toml] [OUTDIR] [export options...]:
+# the common start of the run-*.sh scripts. Sets case_file (default
+# cases/DEFAULT_CASE), name, out (default runs/external/LABEL-<case name>,
+# made absolute: the scripts cd into it), bin (cpfd-compare) and export_args
+# (the options after CASE and OUTDIR); exits 2 when PROGRAM is not installed.
+run_setup() {
+    local program="$1" default_case="$2" label="$3"
+    shift 3
+    case_file="${1:-$root/cases/$default_case}"
+    name="$(basename "$case_file" .toml)"
+    out="${2:-$root/runs/external/$label-$name}"
+    out="$(realpath -m "$out")"
+    shift $(( $# > 2 ? 2 : $# ))
+    export_args=("$@")
+    bin="$(compare_bin)"
+    command -v "$program" >/dev/null || { echo "$program not installed: run scripts/install-external.sh" >&2; exit 2; }
+}

@@ -11,15 +11,9 @@
 # LIGGGHTS' code.
 set -euo pipefail
 source "$(dirname "$0")/external-common.sh"
-case_file="${1:-$root/cases/ci_hopper_sand.toml}"
-name="$(basename "$case_file" .toml)"
-out="${2:-$root/runs/external/liggghts-$name}"
-out="$(realpath -m "$out")"
-shift $(( $# > 2 ? 2 : $# ))
-bin="$(compare_bin)"
-command -v liggghts >/dev/null || { echo "liggghts not installed: run scripts/install-external.sh" >&2; exit 2; }
+run_setup liggghts ci_hopper_sand.toml liggghts "$@"
 rm -rf "$out"
-"$bin" export --code liggghts "$case_file" "$out" "$@"
+"$bin" export --code liggghts "$case_file" "$out" "${export_args[@]}"
 cd "$out"
 rc=0
 # Not `-screen none`: LIGGGHTS 3.8's STL reader prints to the screen and

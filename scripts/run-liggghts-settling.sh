@@ -8,16 +8,9 @@
 # steps) and profiles.csv; exits with LIGGGHTS' code.
 set -euo pipefail
 source "$(dirname "$0")/external-common.sh"
-case_file="${1:-$root/cases/ci_settling_short.toml}"
-name="$(basename "$case_file" .toml)"
-out="${2:-$root/runs/external/liggghts-$name}"
-# Absolute: the script cd's into it before converting the profiles.
-out="$(realpath -m "$out")"
-shift $(( $# > 2 ? 2 : $# ))
-bin="$(compare_bin)"
-command -v liggghts >/dev/null || { echo "liggghts not installed: run scripts/install-external.sh" >&2; exit 2; }
+run_setup liggghts ci_settling_short.toml liggghts "$@"
 rm -rf "$out"
-"$bin" export --code liggghts "$case_file" "$out" "$@"
+"$bin" export --code liggghts "$case_file" "$out" "${export_args[@]}"
 cd "$out"
 rc=0
 timed time.txt liggghts -in in.liggghts -log log.liggghts -screen none -nocite || rc=$?

@@ -13,18 +13,12 @@
 # discharge.csv; exits with the first failing step's code.
 set -euo pipefail
 source "$(dirname "$0")/external-common.sh"
-case_file="${1:-$root/cases/ci_hopper_sand.toml}"
-name="$(basename "$case_file" .toml)"
-out="${2:-$root/runs/external/mppic-$name}"
-out="$(realpath -m "$out")"
+run_setup MPPICFoam ci_hopper_sand.toml mppic "$@"
 case_file="$(realpath "$case_file")"
-shift $(( $# > 2 ? 2 : $# ))
-bin="$(compare_bin)"
-command -v MPPICFoam >/dev/null || { echo "MPPICFoam not installed: run scripts/install-external.sh" >&2; exit 2; }
 # shellcheck source=/dev/null
 source "$root/scripts/openfoam-env.sh"
 rm -rf "$out"
-"$bin" export --code mppic "$case_file" "$out" "$@"
+"$bin" export --code mppic "$case_file" "$out" "${export_args[@]}"
 mesh() {
     (cd "$1" &&
         blockMesh > log.blockMesh 2>&1 &&

@@ -8,18 +8,11 @@
 # code, cells, parcels, steps) and profiles.csv; exits with MPPICFoam's code.
 set -euo pipefail
 source "$(dirname "$0")/external-common.sh"
-case_file="${1:-$root/cases/ci_settling_short.toml}"
-name="$(basename "$case_file" .toml)"
-out="${2:-$root/runs/external/mppic-$name}"
-# Absolute: the script cd's into it before converting the profiles.
-out="$(realpath -m "$out")"
-shift $(( $# > 2 ? 2 : $# ))
-bin="$(compare_bin)"
-command -v MPPICFoam >/dev/null || { echo "MPPICFoam not installed: run scripts/install-external.sh" >&2; exit 2; }
+run_setup MPPICFoam ci_settling_short.toml mppic "$@"
 # shellcheck source=/dev/null
 source "$root/scripts/openfoam-env.sh"
 rm -rf "$out"
-"$bin" export --code mppic "$case_file" "$out" "$@"
+"$bin" export --code mppic "$case_file" "$out" "${export_args[@]}"
 cd "$out"
 blockMesh > log.blockMesh 2>&1 || { echo "blockMesh failed, see $out/log.blockMesh" >&2; exit 1; }
 rc=0

@@ -174,6 +174,10 @@ fn same_side(d: f64, corners: impl Iterator<Item = f64>) -> Option<f64> {
     for v in corners {
         open &= v > 0.0;
         solid &= v < 0.0;
+        if !open && !solid {
+            // Mixed: the remaining corners need not be evaluated.
+            return None;
+        }
     }
     if open {
         Some(1.0)

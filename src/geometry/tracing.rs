@@ -20,7 +20,8 @@
 //!    Contacts reflect the velocity (normal restitution `en`, tangential
 //!    retention `et`). A *seam* — where two shapes carved out of a solid
 //!    abut, the distance touches 0 with open space on both sides — is not a
-//!    contact: the test probes for solid just behind the surface. Steps of d can never cross a surface (d is a lower
+//!    contact: the test probes for solid just behind the surface. Steps of d
+//!    can never cross a surface (d is a lower
 //!    bound); steps of δ > d can only cross solids thinner than δ along the
 //!    path.
 //!
@@ -379,7 +380,6 @@ impl Geometry {
                 self.solid_distance(p)
             };
             if d <= 0.0 {
-                let (tc, dc) = self.bisect(x, v, speed, (t_open, d_open), t);
                 // A seam: the path touches d = 0 and is open again just
                 // beyond (see `is_seam`). Step over it; a move never ends on
                 // the seam itself.
@@ -387,6 +387,7 @@ impl Geometry {
                 let d_beyond = self.solid_distance(along(x, v, beyond));
                 if d > -self.skin && d_beyond > 0.0 {
                     if t >= t_end {
+                        let (tc, _) = self.bisect(x, v, speed, (t_open, d_open), t);
                         return March::Stalled { t: tc };
                     }
                     t_open = beyond;
@@ -395,6 +396,7 @@ impl Geometry {
                     t = (beyond + self.min_step / speed).min(t_end);
                     continue;
                 }
+                let (tc, dc) = self.bisect(x, v, speed, (t_open, d_open), t);
                 let n = self.normal_at(along(x, v, tc), dc);
                 return March::Contact {
                     t: tc,

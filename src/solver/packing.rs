@@ -109,6 +109,14 @@ pub struct Packing {
     pub last_residual: f64,
 }
 
+/// The domain face on side `side` (0 low, 1 high) of axis `a` of the
+/// boundary cell `ijk`.
+fn side_face(grid: &Grid, ijk: [usize; 3], a: usize, side: usize) -> usize {
+    let mut f = ijk;
+    f[a] += side;
+    grid.face(a, f[0], f[1], f[2])
+}
+
 impl Packing {
     /// `outlet[a][side]`: parcels leave through that domain face (not a
     /// wall, not periodic).
@@ -135,12 +143,12 @@ impl Packing {
                     } else {
                         ijk[a] + 1 == n
                     };
-                    if on_face && outlet[a][side] && !grid.periodic[a] {
-                        let mut fi = ijk;
-                        fi[a] += side;
-                        if face_open[a][grid.face(a, fi[0], fi[1], fi[2])] > 0.0 {
-                            outlets[c] |= 1 << (2 * a + side);
-                        }
+                    if on_face
+                        && outlet[a][side]
+                        && !grid.periodic[a]
+                        && face_open[a][side_face(grid, ijk, a, side)] > 0.0
+                    {
+                        outlets[c] |= 1 << (2 * a + side);
                     }
                     let (nb, face) = if side == 0 {
                         if ijk[a] > 0 {
@@ -228,9 +236,7 @@ impl Packing {
                         let f = if let Some(l) = links[c][2 * a + side] {
                             l.face as usize - off[a]
                         } else if outlets[c] & (1 << (2 * a + side)) != 0 {
-                            let mut fi = ijk;
-                            fi[a] += side;
-                            grid.face(a, fi[0], fi[1], fi[2])
+                            side_face(grid, ijk, a, side)
                         } else {
                             continue;
                         };
@@ -333,9 +339,7 @@ impl Packing {
                 for a in 0..3 {
                     for side in 0..2 {
                         if outlets[c] & (1 << (2 * a + side)) != 0 {
-                            let mut fi = ijk;
-                            fi[a] += side;
-                            let f = grid.face(a, fi[0], fi[1], fi[2]);
+                            let f = side_face(grid, ijk, a, side);
                             *gw +=
                                 face_open[a][f] * dt * dt * mobility[c] / (grid.h[a] * grid.h[a]);
                         }

@@ -35,15 +35,9 @@ const CODE: &str = "mppic";
 /// The wall patch the exposed faces go to.
 pub const WALL_PATCH: &str = "walls";
 
-#[derive(Debug, Clone, Default)]
-pub struct Options {
-    pub packing: Packing,
-    pub dt: Option<f64>,
-    pub end: Option<f64>,
-    /// Write interval of stage 2 [s] (the discharge samples); default 10 ms.
-    pub write_interval: Option<f64>,
-    pub case_file: String,
-}
+/// The settling export's choices (`mppic::Options`); here `write_interval`
+/// is that of stage 2 (the discharge samples) and defaults to 10 ms.
+pub use crate::mppic::Options;
 
 /// Which block cells stay fluid: centre outside every solid of `geo`.
 pub fn fluid_cells(grid: &Grid, geo: &Geometry) -> Vec<bool> {
