@@ -81,27 +81,78 @@ pub fn fronts_from_profiles(scene: &Scene, rows: &[Row]) -> std::result::Result<
         let (zc, phi): (Vec<f64>, Vec<f64>) = s.into_iter().unzip();
         z.iter().map(|&h| interpolate(&zc, &phi, h)).collect()
     };
-    let small_rule = Rule::given(mon.plateau_small);
-    let large_rule = Rule::given(mon.plateau_large.max(f64::MIN_POSITIVE));
-    let mut out = RunFronts {
-        times: Vec::new(),
-        upper: Vec::new(),
-        lower: mon.large.map(|_| Vec::new()),
-    };
-    for (bits, species) in &by_time {
-        out.times.push(f64::from_bits(*bits));
-        let small = on_heights(species.get(&mon.small));
-        out.upper
-            .push(detect_front(&z, &small, &small_rule).map_or(f64::NAN, |f| f.height));
-        if let (Some(l), Some(lower)) = (mon.large, out.lower.as_mut()) {
-            let large = on_heights(species.get(&l));
-            lower.push(detect_front(&z, &large, &large_rule).map_or(f64::NAN, |f| f.height));
-        }
-    }
+    let slabs: Vec<&BTreeMap<usize, Vec<(f64, f64)>>> = by_time.values().collect();
+    let times = by_time.keys().map(|b| f64::from_bits(*b)).collect();
+    let out = detect_fronts(&mon, &z, times, |i, sp| on_heights(slabs[i].get(&sp)));
     if out.times.is_empty() {
         return Err("the profiles have no rows".into());
     }
     Ok(out)
+}
+
+/// The theory's interface heights at `times` (sorted), by the rule of the
+/// scene's `interfaces` monitor on the theory column: the same heights
+/// [`compare_fronts`] fits its theory speeds to (`NaN` where no front).
+pub fn theory_fronts(scene: &Scene, times: &[f64]) -> std::result::Result<RunFronts, String> {
+    use cpfd::theory::scene::{column_for_scene, CELLS, SUB_CLASSES};
+    let mon = InterfacesMonitor::of(scene)?;
+    let mut col = column_for_scene(scene, SUB_CLASSES, CELLS)?;
+    let z = mon.heights(scene);
+    let mut at = None;
+    Ok(detect_fronts(&mon, &z, times.to_vec(), |i, sp| {
+        if at != Some(i) {
+            col.advance_to(times[i]);
+            at = Some(i);
+        }
+        col.species_profile(&z, Some(sp))
+    }))
+}
+
+/// The fronts at each of `times` (the i-th) of the profiles `profile(i,
+/// species)` gives on the monitor's heights `z`, by the monitor's rule
+/// (the small species' first, then the large one's, at each time).
+fn detect_fronts(
+    mon: &InterfacesMonitor,
+    z: &[f64],
+    times: Vec<f64>,
+    mut profile: impl FnMut(usize, usize) -> Vec<f64>,
+) -> RunFronts {
+    let small_rule = Rule::given(mon.plateau_small);
+    let large_rule = Rule::given(mon.plateau_large.max(f64::MIN_POSITIVE));
+    let found =
+        |phi: &[f64], rule: &Rule| detect_front(z, phi, rule).map_or(f64::NAN, |f| f.height);
+    let mut out = RunFronts {
+        upper: Vec::with_capacity(times.len()),
+        lower: mon.large.map(|_| Vec::with_capacity(times.len())),
+        times,
+    };
+    for i in 0..out.times.len() {
+        out.upper.push(found(&profile(i, mon.small), &small_rule));
+        if let (Some(l), Some(lower)) = (mon.large, out.lower.as_mut()) {
+            lower.push(found(&profile(i, l), &large_rule));
+        }
+    }
+    out
+}
+
+/// The interface heights of labelled runs as one CSV, `code,time_s,upper_m,lower_m`
+/// (empty where not found or where the case has no large species).
+pub fn series_csv(runs: &[(String, RunFronts)]) -> String {
+    let mut s = String::from("code,time_s,upper_m,lower_m\n");
+    let o = |v: f64| {
+        if v.is_finite() {
+            format!("{v:e}")
+        } else {
+            String::new()
+        }
+    };
+    for (code, f) in runs {
+        for (i, t) in f.times.iter().enumerate() {
+            let lower = f.lower.as_ref().map_or(String::new(), |l| o(l[i]));
+            s.push_str(&format!("{code},{t:e},{},{lower}\n", o(f.upper[i])));
+        }
+    }
+    s
 }
 
 /// Splits one CSV line (fields may be quoted, `""` inside quotes).

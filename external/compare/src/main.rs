@@ -140,6 +140,11 @@ enum Cmd {
         /// else CSV.
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Also write every run's interface heights against time here (CSV
+        /// `code,time_s,upper_m,lower_m`), and the theory's as code `theory`
+        /// at all the runs' times.
+        #[arg(long)]
+        series: Option<PathBuf>,
     },
 }
 
@@ -352,14 +357,42 @@ fn run(cli: Cli) -> Result<(), String> {
                 ))
             }
         }
-        Cmd::Fronts { case, runs, out } => {
+        Cmd::Fronts {
+            case,
+            runs,
+            out,
+            series,
+        } => {
             let (scene, _) = cpfd::case::load_case(&case).map_err(|e| e.to_string())?;
-            let mut rows = Vec::new();
+            let mut read = Vec::new();
             for dir in &runs {
-                let run = fronts::read_run(&scene, dir).map_err(|e| e.to_string())?;
-                let row = fronts::compare_run(&scene, &run)
-                    .map_err(|e| format!("{}: {e}", dir.display()))?;
-                rows.push(row);
+                read.push(fronts::read_run(&scene, dir).map_err(|e| e.to_string())?);
+            }
+            if let Some(series) = series {
+                let mut all: Vec<(String, fronts::RunFronts)> = read
+                    .iter()
+                    .map(|r| (r.code.clone(), r.fronts.clone()))
+                    .collect();
+                let mut times: Vec<f64> = read
+                    .iter()
+                    .flat_map(|r| r.fronts.times.iter().copied())
+                    .collect();
+                times.sort_by(f64::total_cmp);
+                times.dedup();
+                all.push(("theory".into(), fronts::theory_fronts(&scene, &times)?));
+                compare::error::write_file(&series, &fronts::series_csv(&all))
+                    .map_err(|e| e.to_string())?;
+                println!("wrote {}", series.display());
+            }
+            // A run that cannot be fitted is reported, the others still
+            // tabled, and the command then fails.
+            let mut rows = Vec::new();
+            let mut failed = Vec::new();
+            for (run, dir) in read.iter().zip(&runs) {
+                match fronts::compare_run(&scene, run) {
+                    Ok(row) => rows.push(row),
+                    Err(e) => failed.push(format!("{}: {e}", dir.display())),
+                }
             }
             let md = fronts::markdown(&rows);
             print!("{md}");
@@ -372,7 +405,11 @@ fn run(cli: Cli) -> Result<(), String> {
                 compare::error::write_file(&out, &text).map_err(|e| e.to_string())?;
                 println!("wrote {}", out.display());
             }
-            Ok(())
+            if failed.is_empty() {
+                Ok(())
+            } else {
+                Err(failed.join("; "))
+            }
         }
     }
 }

@@ -138,3 +138,90 @@ fn a_cpfd_monitors_csv_is_read_as_it_is() {
     approx::assert_relative_eq!(row.cmp.run_upper.speed, VU, max_relative = 1e-9);
     approx::assert_relative_eq!(row.cmp.run_lower.unwrap().speed, VL, max_relative = 1e-9);
 }
+
+#[test]
+fn the_theory_heights_fall_at_the_fitted_theory_speeds() {
+    let scene = davis();
+    let times: Vec<f64> = (0..=50).map(|i| 2.0 * i as f64).collect();
+    let th = fronts::theory_fronts(&scene, &times).unwrap();
+    assert_eq!(th.times, times);
+    // At t = 0 both fronts are at the fill top (8 cm) within a monitor step.
+    assert!((th.upper[0] - 0.08).abs() < 0.5e-3, "{}", th.upper[0]);
+    let lower = th.lower.as_ref().unwrap();
+    // 20 s in, each has fallen by about its theory speed × 20 s
+    // (≈ 0.19 and ≈ 0.55 mm/s, as the comparison's theory column).
+    assert!(
+        (0.08 - th.upper[10] - 0.19e-3 * 20.0).abs() < 1e-3,
+        "{}",
+        th.upper[10]
+    );
+    assert!(
+        (0.08 - lower[10] - 0.55e-3 * 20.0).abs() < 1.5e-3,
+        "{}",
+        lower[10]
+    );
+}
+
+#[test]
+fn the_series_option_writes_every_run_and_the_theory() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("synthetic");
+    std::fs::create_dir(&run).unwrap();
+    let times: Vec<f64> = (0..=50).map(|i| 2.0 * i as f64).collect();
+    profiles::write_csv_file(&synthetic(&times), &run.join("profiles.csv")).unwrap();
+    let case = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../cases/ci_settling_davis.toml");
+    let series = dir.path().join("series.csv");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_cpfd-compare"))
+        .arg("fronts")
+        .arg(&case)
+        .arg(&run)
+        .arg("--series")
+        .arg(&series)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(&series).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("code,time_s,upper_m,lower_m"));
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 2 * times.len());
+    // The run's rows are its fronts as fronts_from_profiles finds them.
+    let scene = davis();
+    let f = fronts::fronts_from_profiles(&scene, &synthetic(&times)).unwrap();
+    for (i, r) in rows[..times.len()].iter().enumerate() {
+        assert_eq!(r[0], "synthetic");
+        assert_eq!(r[1].parse::<f64>().unwrap(), times[i]);
+        assert_eq!(r[2].parse::<f64>().unwrap(), f.upper[i]);
+        assert_eq!(r[3].parse::<f64>().unwrap(), f.lower.as_ref().unwrap()[i]);
+    }
+    assert!(rows[times.len()..].iter().all(|r| r[0] == "theory"));
+}
+
+#[test]
+fn a_run_that_cannot_be_fitted_fails_the_command_but_the_others_are_tabled() {
+    let dir = tempfile::tempdir().unwrap();
+    let (good, short) = (dir.path().join("good"), dir.path().join("short"));
+    std::fs::create_dir(&good).unwrap();
+    std::fs::create_dir(&short).unwrap();
+    let times: Vec<f64> = (0..=50).map(|i| 2.0 * i as f64).collect();
+    profiles::write_csv_file(&synthetic(&times), &good.join("profiles.csv")).unwrap();
+    // Two samples before the fit window starts: no fit.
+    profiles::write_csv_file(&synthetic(&[0.0, 1.0]), &short.join("profiles.csv")).unwrap();
+    let case = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../cases/ci_settling_davis.toml");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_cpfd-compare"))
+        .arg("fronts")
+        .arg(&case)
+        .arg(&good)
+        .arg(&short)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("| good |"), "{stdout}");
+    assert!(!stdout.contains("| short |"), "{stdout}");
+    assert!(String::from_utf8_lossy(&out.stderr).contains("short"));
+}
