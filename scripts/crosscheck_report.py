@@ -1,0 +1,227 @@
+"""Writes DOCDIR/crosscheck.md from a scripts/crosscheck.sh run folder:
+
+    python scripts/crosscheck_report.py OUTDIR DOCDIR
+
+Every number comes from the run folder: crosscheck.json (the command, date,
+machine, commit, exit codes), fronts.csv and fronts.md (`cpfd-compare
+fronts`), discharge.json and discharge.md (`cpfd-compare discharge`), each
+run's run.json (wall and CPU time, cores) and each external run's
+export.json `notes` (its differences to cpfd). Nothing is measured here; the
+only arithmetic is the ratios to cpfd's numbers and the settling ±10 %
+target of issue 6, which has no spec file.
+"""
+
+import csv
+import json
+import sys
+from pathlib import Path
+
+NAMES = {
+    "cpfd": "cpfd",
+    "mppic": "MPPICFoam",
+    "two-fluid": "multiphaseEulerFoam",
+    "liggghts": "LIGGGHTS",
+}
+SETTLING_TARGET = 0.10  # issue 6: interface speeds within 10 % of MPPICFoam's and multiphaseEulerFoam's
+
+
+def load(path):
+    return json.loads(Path(path).read_text()) if Path(path).is_file() else None
+
+
+def fmt(v, spec, unit=""):
+    return "–" if v is None else f"{v:{spec}}{unit}"
+
+
+def pct(a, b):
+    return None if a is None or b is None or b == 0 else 100.0 * (a / b - 1.0)
+
+
+def run_json(folder):
+    return load(Path(folder) / "run.json") or {}
+
+
+def settling_section(out, meta):
+    lines = [f"## Bimodal settling: `{meta['settling_case']}`", ""]
+    f = out / "fronts.csv"
+    if not f.is_file():
+        return lines + ["No `fronts.csv`: the settling comparison did not run.", ""]
+    with open(f, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    num = lambda r, k: float(r[k]) * 1e3 if r.get(k) else None  # noqa: E731  m/s -> mm/s
+    cpfd = next((r for r in rows if r["code"] == "cpfd"), None)
+    lines += [
+        "Interface fall speeds fitted by `cpfd-compare fronts` (one rule for every code: the",
+        "half-plateau front of each species on the `interfaces` monitor's heights, fitted over",
+        "10–70 % of the drop to the final sediment; theory = MLB/Kynch of the same case at the",
+        "run's own output times). Upper = clear liquid / small beads, lower = the large beads' front.",
+        "",
+        "| code | upper [mm/s] | lower [mm/s] | upper vs theory | lower vs theory | upper vs cpfd | lower vs cpfd | wall [s] | CPU [s] | cores |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    theory = None
+    for r in rows:
+        folder = r["run"]
+        rj = run_json(folder)
+        up, lo = num(r, "upper_m_s"), num(r, "lower_m_s")
+        theory = (num(r, "theory_upper_m_s"), num(r, "theory_lower_m_s"))
+        cu = num(cpfd, "upper_m_s") if cpfd else None
+        cl = num(cpfd, "lower_m_s") if cpfd else None
+        vs_u = "—" if r["code"] == "cpfd" else fmt(pct(up, cu), "+.1f", " %")
+        vs_l = "—" if r["code"] == "cpfd" else fmt(pct(lo, cl), "+.1f", " %")
+        lines.append(
+            f"| {NAMES.get(r['code'], r['code'])} | {fmt(up, '.4f')} | {fmt(lo, '.4f')} | "
+            f"{fmt(float(r['upper_error_pct']), '+.1f', ' %')} | "
+            f"{fmt(float(r['lower_error_pct']) if r['lower_error_pct'] else None, '+.1f', ' %')} | "
+            f"{vs_u} | {vs_l} | {fmt(rj.get('wall_time_s'), '.1f')} | {fmt(rj.get('cpu_time_s'), '.1f')} | "
+            f"{fmt(rj.get('cores'), 'd')} |"
+        )
+    if theory:
+        lines.append(
+            f"| theory (MLB/Kynch, at the last run's times) | {fmt(theory[0], '.4f')} | {fmt(theory[1], '.4f')} | | | | | | | |"
+        )
+    lines += [""]
+    if cpfd:
+        lines += [
+            f"Issue 6's settling target, cpfd's speeds within ±{SETTLING_TARGET * 100:.0f} % of MPPICFoam's and of "
+            "multiphaseEulerFoam's (no spec file; computed here from the table above):",
+            "",
+            "| pair | upper: cpfd/other − 1 | lower: cpfd/other − 1 | tolerance | result |",
+            "|---|---|---|---|---|",
+        ]
+        for r in rows:
+            if r["code"] == "cpfd":
+                continue
+            du = pct(num(cpfd, "upper_m_s"), num(r, "upper_m_s"))
+            dl = pct(num(cpfd, "lower_m_s"), num(r, "lower_m_s"))
+            ok = all(d is not None and abs(d) <= 100 * SETTLING_TARGET for d in (du, dl))
+            lines.append(
+                f"| cpfd–{NAMES.get(r['code'], r['code'])} | {fmt(du, '+.1f', ' %')} | {fmt(dl, '+.1f', ' %')} | "
+                f"±{SETTLING_TARGET * 100:.0f} % | {'pass' if ok else 'FAIL'} |"
+            )
+        lines.append("")
+    lines += [
+        "![interface heights of every code and the theory](crosscheck_settling.png)",
+        "",
+        f"`cpfd-compare fronts` exit code: {meta['fronts_exit_code']}.",
+        "",
+    ]
+    if not meta.get("liggghts_settling"):
+        lines += [
+            "LIGGGHTS is not in this comparison: with the Davis liquid (66.7 mPa s) its time step is",
+            "limited to ≈ 3 µs (0.2 × the Rayleigh time of a 125 µm bead at E 1 MPa), 3·10⁷ DEM steps for",
+            "100 s, which this run did not afford (`scripts/crosscheck.sh --liggghts-settling` adds it).",
+            "",
+        ]
+    return lines
+
+
+def hopper_section(out, meta):
+    lines = [f"## Hopper: `{meta['hopper_case']}` to {meta['hopper_end_s']} s", ""]
+    rep = load(out / "discharge.json")
+    if rep is None:
+        err = (out / "discharge.err").read_text() if (out / "discharge.err").is_file() else ""
+        return lines + ["No `discharge.json`: the hopper comparison did not run.", "", "```", err.strip(), "```", ""]
+    cpfd = next((r for r in rep["runs"] if r["label"] == "cpfd"), None)
+    lines += [
+        f"Discharge rate = least-squares slope of the mass below the discharge plane over "
+        f"{rep['t_start']}–{rep['t_end']} s (`cpfd-compare discharge --spec {meta['hopper_spec']}`); Beverloo "
+        "with the conical correction at each code's own particle diameter.",
+        "",
+        "| code | particles / parcels | d [µm] | rate [kg/s] | sub-window rates [kg/s] | spread | Beverloo [kg/s] | vs Beverloo | vs cpfd | wall [s] | CPU [s] | cores |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rep["runs"]:
+        f = r["fit"]
+        vs = "—" if r["label"] == "cpfd" or cpfd is None else fmt(pct(f["rate"], cpfd["fit"]["rate"]), "+.1f", " %")
+        lines.append(
+            f"| {NAMES.get(r['code'], r['code'])} | {fmt(r['particles'], 'd')} | {r['diameter_m'] * 1e6:.1f} | "
+            f"{f['rate']:.5f} | {', '.join(f'{w:.5f}' for w in f['window_rates'])} | {100 * f['spread']:.1f} % | "
+            f"{r['beverloo']:.5f} | {100 * r['vs_beverloo']:+.1f} % | {vs} | {fmt(r['wall_s'], '.1f')} | "
+            f"{fmt(r['cpu_s'], '.1f')} | {fmt(r['cores'], '.0f')} |"
+        )
+    lines += [
+        "",
+        "Spec checks (`cpfd-compare discharge` exits non-zero if one fails):",
+        "",
+        "| check | a | b | a/b − 1 | tolerance | result |",
+        "|---|---|---|---|---|---|",
+    ]
+    for c in rep["checks"]:
+        lines.append(
+            f"| {c['kind']} | {c['a']} | {c['b']} | {100 * c['difference']:+.1f} % | ±{100 * c['tolerance']:.0f} % | "
+            f"{'pass' if c['pass'] else '**FAIL**'} |"
+        )
+    lines += [
+        "",
+        f"`cpfd-compare discharge` exit code: {meta['discharge_exit_code']}.",
+        "",
+        "![discharged mass of every code and Beverloo](crosscheck_hopper.png)",
+        "",
+        "The Beverloo lines start at the gate opening time with zero mass (not fitted to any run);",
+        "the shaded band is the fit window.",
+        "",
+    ]
+    if meta["size"] == "ci":
+        lines += [
+            "At CI size LIGGGHTS holds only cpfd's fill below 3 cm (its particle count above), so its",
+            "bin is not filled as the others' are; the spec's header says why and what that costs.",
+            "",
+        ]
+    return lines
+
+
+def differences(out):
+    lines = [
+        "## Differences between the codes",
+        "",
+        "As each exporter recorded them (`export.json` `notes` of each run folder); the setups are in",
+        "[external/README.md](../external/README.md).",
+        "",
+    ]
+    for setup in ["settling", "hopper"]:
+        for label in ["mppic", "two-fluid", "liggghts"]:
+            ex = load(out / setup / label / "export.json")
+            if ex is None:
+                continue
+            lines.append(f"**{NAMES[label]}, {setup}:**")
+            lines.append("")
+            lines += [f"* {n}" for n in ex.get("notes", [])]
+            lines.append("")
+    return lines
+
+
+def main():
+    out, docs = Path(sys.argv[1]), Path(sys.argv[2])
+    meta = load(out / "crosscheck.json")
+    lines = [
+        "# Cross-code check: cpfd, MPPICFoam, multiphaseEulerFoam and LIGGGHTS",
+        "",
+        "Generated by `scripts/crosscheck.sh` (do not edit by hand; rerun it). Every number and",
+        "plot below is from the one run described here.",
+        "",
+        f"* command: `{meta['command']}`",
+        f"* date: started {meta.get('started', '?')}, finished {meta['date']} "
+        f"({meta.get('total_wall_s', '?')} s in all, build included)",
+        f"* machine: {meta['nproc']} cores (`nproc`), {meta['cpu_model']}; load average at the end "
+        f"{meta['load_average']} (the machine was shared, so wall time can exceed CPU time)",
+        f"* commit: {meta['commit']}",
+        f"* size: {meta['size']}; every code on one core, one run after the other",
+    ]
+    if meta["failed_runs"]:
+        lines.append(f"* **failed runs:** {', '.join(meta['failed_runs'])}")
+    lines.append("")
+    lines += settling_section(out, meta)
+    lines += hopper_section(out, meta)
+    lines += differences(out)
+    lines += ["## The tables as the comparison printed them", ""]
+    for name in ["fronts.md", "discharge.md"]:
+        p = out / name
+        if p.is_file():
+            text = [ln for ln in p.read_text().splitlines() if not ln.startswith("wrote ")]
+            lines += [f"`{name}`:", ""] + text + [""]
+    (docs / "crosscheck.md").write_text("\n".join(lines).rstrip() + "\n")
+
+
+if __name__ == "__main__":
+    main()
