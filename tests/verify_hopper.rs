@@ -122,7 +122,7 @@ fn hopper_gate_holds_then_sand_flows_and_no_parcel_enters_a_wall() {
 }
 
 #[test]
-#[ignore = "KNOWN FAILURE (issue 4), measured at commit f4cccf0 (docs/validation/hopper.md): the air before opening is hydrostatic (−0.12 % at 1.25 cm), but the discharge is steady and too fast, 0.0614 kg/s against Beverloo × cone 0.0338 kg/s (+82 %), windows 0.0639, 0.0627, 0.0564 kg/s (spread 8.1 %); ≈ 20 min"]
+#[ignore = "KNOWN FAILURE (issue 4), measured at this commit (docs/validation/hopper.md): the air before opening is hydrostatic, and the discharge is steady (windows 0.0621, 0.0592, 0.0607 kg/s over 0.40–0.64 s, spread 3.2 %) but too fast, 0.0602 kg/s against Beverloo × cone 0.0338 kg/s (+78 %); ≈ 20 min"]
 fn hopper_discharges_at_a_constant_beverloo_rate_with_hydrostatic_air_before() {
     let (scene, _, header, rows) = run_hopper(None, "full");
     let col = |name: &str| {

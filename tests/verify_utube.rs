@@ -16,11 +16,12 @@
 //!   sand 30–35°, targets.md) when the heap has formed, and measured again at
 //!   least five formation times later it has changed by less than 2°.
 //!
-//! The level difference and the angle of repose are KNOWN FAILURES at this
-//! commit (their `ignore` reasons give the measured numbers,
-//! docs/validation/utube.md the pictures); the CI tests check what holds:
-//! the guarantees, the sand reaching the bend and the plate, the deposit
-//! coming to rest, the frictionless controls levelling out and slumping.
+//! The angle of repose is a KNOWN FAILURE at this commit (its `ignore`
+//! reason gives the measured numbers, docs/validation/utube.md the
+//! pictures); the CI tests check what holds: the guarantees, the sand
+//! reaching the bend and the plate, the deposit coming to rest and filling
+//! the bend only partly, the frictionless controls levelling out and
+//! slumping.
 //! Each friction-on case runs once for all the tests that read it;
 //! CPFD_VERIFY_OUT=DIR keeps the outputs (scripts/plot_utube.py, plot_pile.py).
 
@@ -359,7 +360,6 @@ fn ci_utube_deposit_comes_to_rest() {
 /// Reference: method.md §6 and targets.md (the deposit fills the bend only
 /// partly; a liquid would level out, difference 0).
 #[test]
-#[ignore = "KNOWN FAILURE (issue 5), measured at this commit: the sand runs along the whole 12 cm bend and levels out as a flat layer like a liquid, with friction as without: levels over the long and short arm 1.38 cm and 1.58 cm (difference -0.19 cm, the short arm higher; friction off: 1.47 and 1.59 cm), against > 2 cm (4 cells) long-arm-higher; 15 s"]
 fn ci_utube_levels_differ_between_the_arms() {
     let r = utube_run();
     let d = deposit(r);
@@ -466,7 +466,7 @@ fn ci_pile_without_friction_slumps() {
 /// Reference: targets.md "Angle of repose" (dry sand 30–35°; accepted
 /// 25°–40°), held for at least five formation times within 2°.
 #[test]
-#[ignore = "KNOWN FAILURE (issue 5), measured at this commit: no heap stands; the sand spreads over the whole plate as a layer and runs off its edges, with friction as without: mean slope angle 6.4° at 0.5 s, 1.0° at 1 s, no heap a cell above the plate from 1.8 s to 6 s (friction off: 3.0° at 0.5 s, none from 0.7 s); sand on the plate 3.67 g at 0.35 s, 1.22 g at 1 s, 0.80 g at 5.8 s (a 30° heap holds 4.3 g); the kinetic energy over the plate falls below 1e-3 of its peak for good only 5.44 s after the gate opened (grains still dribble from the bin), so the run is not 5 formation times long either; 160 s"]
+#[ignore = "KNOWN FAILURE (issue 5), measured at this commit: a heap stands and is frozen from 2 s to 6 s (3.62 g on the plate, apex 1.04 cm above it), but at 23.8° / 22.8° (left / right), below 25°; the kinetic energy over the plate falls below 1e-3 of its peak 0.67 s after the gate opened, while the flanks still settle, so the angle then (0.8 s: 20.6° / 16.4°) differs from the final one by 4.8° (> 2°); friction off: no heap from 0.7 s; 160 s"]
 fn ci_pile_angle_of_repose_is_25_to_40_degrees_and_holds() {
     let r = pile_run();
     let (tf, a1, t2, a2) = pile_angles(r);

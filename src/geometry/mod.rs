@@ -256,23 +256,24 @@ impl Geometry {
         best
     }
 
-    /// Per cell: the area of wall inside the cell per unit of its open
-    /// volume [1/m] (0 in cells without wall, and in closed cells). The wall
-    /// area is estimated by the divergence theorem as the length of the sum
-    /// of the cell's open face-area vectors (the wall closes the open part of
-    /// the cell, so its area vector balances theirs; exact for a plane
-    /// wall). Domain faces that parcels bounce off count as closed faces;
-    /// periodic and outlet faces as open ones. Used by the wall friction.
-    pub fn wall_area_density(&self, grid: &Grid) -> Vec<f64> {
+    /// Per cell: the area vector of the wall inside the cell per unit of its
+    /// open volume [1/m] (zero in cells without wall, and in closed cells);
+    /// it points out of the solid, into the open space. The wall area is
+    /// estimated by the divergence theorem as minus the sum of the cell's
+    /// open face-area vectors (the wall closes the open part of the cell, so
+    /// its area vector balances theirs; exact for a plane wall). Domain
+    /// faces that parcels bounce off count as closed faces; periodic and
+    /// outlet faces as open ones. Used by the wall friction.
+    pub fn wall_area_vectors(&self, grid: &Grid) -> Vec<[f64; 3]> {
         let vol = grid.cell_volume();
         (0..grid.ncells())
             .map(|c| {
                 let open = self.cell_open[c];
                 if open <= 0.0 {
-                    return 0.0;
+                    return [0.0; 3];
                 }
                 let ijk = grid.cell_ijk(c);
-                let mut s2 = 0.0;
+                let mut w = [0.0; 3];
                 for a in 0..3 {
                     let area = vol / grid.h[a];
                     let face_open = |side: usize| {
@@ -289,10 +290,9 @@ impl Geometry {
                             self.face_open[a][grid.face(a, f[0], f[1], f[2])]
                         }
                     };
-                    let net = (face_open(1) - face_open(0)) * area;
-                    s2 += net * net;
+                    w[a] = (face_open(1) - face_open(0)) * area / (open * vol);
                 }
-                s2.sqrt() / (open * vol)
+                w
             })
             .collect()
     }

@@ -93,6 +93,35 @@ fn solid_box_is_not_crossed_and_fractions_are_exact() {
     assert!(geo.is_open(x));
 }
 
+/// The wall area vector of a cell is the wall's area per open volume along
+/// the wall's normal, out of the solid. Reference: the divergence theorem on
+/// the cell's open part; a plane floor at z = 0.375 in a 0.25 cell is a
+/// wall of area h² in a cell half open: h² / (h³/2) = 8 per unit length.
+/// A closed domain face counts as wall too (the x = 0 side here).
+#[test]
+fn wall_area_vectors_point_out_of_the_solid_with_the_wall_area() {
+    let (g, geo) = geo_with(
+        1.0,
+        4,
+        vec![Shape::Box {
+            min: [0.0, 0.0, 0.0],
+            max: [1.0, 1.0, 0.375],
+        }],
+    );
+    let w = geo.wall_area_vectors(&g);
+    let floor = w[g.cell(1, 1, 1)];
+    approx::assert_relative_eq!(floor[0], 0.0);
+    approx::assert_relative_eq!(floor[1], 0.0);
+    approx::assert_relative_eq!(floor[2], 8.0, epsilon = 1e-12);
+    // Against the x = 0 domain wall, one layer up: area h² in a full cell.
+    let side = w[g.cell(0, 1, 2)];
+    approx::assert_relative_eq!(side[0], 4.0, epsilon = 1e-12);
+    approx::assert_relative_eq!(side[2], 0.0, epsilon = 1e-12);
+    // No wall inside the domain's interior, and nothing in closed cells.
+    assert_eq!(w[g.cell(1, 1, 2)], [0.0; 3]);
+    assert_eq!(w[g.cell(1, 1, 0)], [0.0; 3]);
+}
+
 /// The hopper-like cavity used below: a cylinder over a cone over a tube,
 /// cut out of a block, axis along z through (0.5, 0.5).
 fn hopper() -> Shape {

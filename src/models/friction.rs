@@ -8,31 +8,53 @@
 //!   the buoyant weight, `g (1 − ρf/ρp)`). Its direction, from dense to less
 //!   dense, is the normal of the granular surface (the "slope" of E13,
 //!   estimated from θp in the parcel's plane of cells and the next one,
-//!   through the face gradient of τp).
+//!   through the face gradient of τp). Tried and not kept (issue 4): adding
+//!   the normal stress across the cell-thick layer to the support,
+//!   `τp / (ρp θp h)`, so that friction grows with the pressure on the sand
+//!   as a shear stress `μ τp` does. It brought the CI hopper from 1.6 × to
+//!   0.75 × Beverloo at a steady rate, but friction applied after the stress
+//!   solve then held beds against it: a resting bed never came to rest
+//!   (parcels at up to 5 cm/s, the air pressure off by 1000 %). That needs
+//!   the friction inside the stress solve.
 //! * **Against what.** Friction acts on the parcel's velocity relative to
 //!   the material that supports it: the mean solids velocity one cell along
 //!   the stress force's opposite direction (into the denser material), or
 //!   zero when that point is inside a wall. A plug moving as a whole feels
 //!   no internal friction; a layer sliding over a resting one does.
 //! * **Walls (Janssen).** A parcel in a cell that touches a wall also rubs
-//!   on it: the wall carries the normal stress `K τp` (Janssen's
-//!   redirection, `K` the ratio of the stress on the wall to the normal
-//!   stress), and the friction force per unit volume is `μw K τp` times the
+//!   on it. The wall carries the normal stress `(K + (1 − K) cos²β) τp`,
+//!   β the angle between the wall's normal and gravity: the normal stress on
+//!   a plane in the stress state of Janssen's analysis (vertical principal
+//!   stress τp, horizontal `K τp`, `K` the case's `janssen_k`), so `K τp` on
+//!   a vertical wall (Janssen's redirection) and `τp` on a floor. The
+//!   friction force per unit volume is `μw` times that stress times the
 //!   cell's wall area per open volume. Integrated over a bin's cross section
 //!   this is exactly the wall term `4 μw K σv / D` of Janssen's equation
-//!   (targets.md), whatever the wall's shape on the grid.
+//!   (targets.md), whatever the wall's shape on the grid. (With `K τp` on
+//!   every wall, the base layer of a heap slid over its plate at 1–2 cm/s
+//!   and the heap crept off the plate's edges for seconds.) A parcel whose
+//!   support point lies in a wall rubs on it as on packed material (θp of
+//!   the support = θcp below).
 //! * **Static → dynamic.** The coefficient falls exponentially from its
 //!   static to its dynamic value as the relative speed `w` grows:
 //!   `c(w) = cd + (cs − cd) exp(−w / w_slip)` (the wall coefficient in the
 //!   same ratio).
 //! * **Only near close pack.** Both terms are multiplied by
-//!   `exp(−max(θcp − θp, 0) / δθ)`; away from close pack `FS → 0`. θp is
+//!   `exp(−max(θcp − θp, 0) / δθ)`; away from close pack `FS → 0` (the
+//!   normal force, ~0 in dilute sand, does the same). θp is
 //!   the larger of the parcel's own (interpolated) and that of its support
 //!   (at the reference point): a grain resting on a packed bed rubs on it
 //!   even where its own cell is half empty. With the parcel's own θp alone,
 //!   the grains of a bed's free surface never stopped (mm/s), the bed's
 //!   bottom layer jittered, and the air they pumped put the gas pressure in
 //!   the bed off the air column by tens of per cent.
+//! * **Over-packed material relaxes.** Where the parcel's θp is at or
+//!   above close pack and it separates from its support (relative velocity
+//!   along ŝ), friction acts on the tangential part only: the stress pushes
+//!   the excess apart, and friction must not hold grains closer than close
+//!   pack. (With the packing width 0.5 of the sand cases and without this
+//!   rule, the sand bed of `tests/verify_packed_bed.rs` kept moving at
+//!   2.6 cm/s.)
 //! * **Coulomb, implicitly.** The friction impulse over a step is at most
 //!   `Δt · capacity`; it is applied as an exact Coulomb return map on the
 //!   trial velocity of the implicit update E6 (see [`return_ratio`]): a

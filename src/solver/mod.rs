@@ -165,7 +165,8 @@ pub struct Simulation {
     /// θp (see [`init::mapping_norms`]). The open volume away from walls.
     cell_norm: Vec<f64>,
     face_norm: [Vec<f64>; 3],
-    /// Wall area per open volume of each cell [1/m] (empty without friction).
+    /// Wall area per open volume of each cell [1/m], weighted by the wall
+    /// normal stress per τp, K + (1 − K) cos²β (empty without friction).
     wall_density: Vec<f64>,
     exited: Vec<bool>,
     old_pos: Vec<Vec3>,
@@ -339,8 +340,29 @@ impl Simulation {
     /// friction, the wall area per volume.
     pub(crate) fn refresh_open_fractions(&mut self) {
         (self.cell_norm, self.face_norm) = init::mapping_norms(&self.grid, &self.geo, self.valid);
-        if self.scene.friction.is_some() {
-            self.wall_density = self.geo.wall_area_density(&self.grid);
+        if let Some(fr) = self.scene.friction {
+            // The wall normal stress per τp: K + (1 − K) cos²β, β between the
+            // wall normal and gravity (see [`friction`]).
+            let g = self.scene.gravity;
+            let gn = norm(g);
+            self.wall_density = self
+                .geo
+                .wall_area_vectors(&self.grid)
+                .iter()
+                .map(|w| {
+                    let a = norm(*w);
+                    if a <= 0.0 {
+                        return 0.0;
+                    }
+                    let c2 = if gn > 0.0 {
+                        let c = (w[0] * g[0] + w[1] * g[1] + w[2] * g[2]) / (a * gn);
+                        c * c
+                    } else {
+                        0.0
+                    };
+                    a * (fr.janssen_k + (1.0 - fr.janssen_k) * c2)
+                })
+                .collect();
         }
     }
 
@@ -1221,12 +1243,14 @@ fn friction_update(
     if dt <= 0.0 {
         return no_friction;
     }
-    // Normal force per mass, and the supporting material one cell along −ŝ.
-    let fnorm = (s[0] * s[0] + s[1] * s[1] + s[2] * s[2]).sqrt();
+    // The supporting material: one cell along −ŝ (ŝ the stress force's
+    // direction, from dense to less dense).
+    let snorm = norm(s);
+    let tp_own = fi.m.interpolate(Lattice::Cell, fi.theta_p, x);
+    let mut tp = tp_own;
     let mut u_ref = [0.0; 3];
-    let mut tp = fi.m.interpolate(Lattice::Cell, fi.theta_p, x);
-    if fnorm > 0.0 {
-        let xr = [0, 1, 2].map(|a| x[a] - fi.hmin * s[a] / fnorm);
+    if snorm > 0.0 {
+        let xr = [0, 1, 2].map(|a| x[a] - fi.hmin * s[a] / snorm);
         let inside = (0..3).all(|a| {
             xr[a] >= fi.grid.origin[a]
                 && xr[a] <= fi.grid.origin[a] + fi.grid.n[a] as f64 * fi.grid.h[a]
@@ -1239,18 +1263,26 @@ fn friction_update(
             // packed bed rubs on it even where its own cell is half empty
             // (the bed's free surface).
             tp = tp.max(fi.m.interpolate(Lattice::Cell, fi.theta_p, xr));
+        } else if inside {
+            // The support is a wall: a grain resting on it rubs on it as on
+            // packed material, however thin the layer it is in (the base
+            // layer of a heap's flanks slid off the plate at cm/s).
+            tp = tp.max(fi.theta_cp);
         }
     }
+    // Normal force per mass: the stress force's magnitude.
+    let fnorm = snorm;
     let phi = friction::packing_factor(fr, tp, fi.theta_cp);
     if phi < FRICTION_FACTOR_MIN {
         return no_friction;
     }
-    // Wall friction in the parcel's cell: μw K τ × wall area per open volume, per solids mass.
+    // Wall friction in the parcel's cell: μw × the wall normal stress
+    // (K + (1 − K) cos²β) τ × wall area per open volume, per solids mass.
     let c = cell_of(fi.grid, x);
     let wall = if fi.wall_density.is_empty() {
         0.0
     } else {
-        fi.wall_density[c] * fr.janssen_k * fi.tau[c] / (rho_p * fi.theta_p[c].max(THETA_P_MIN))
+        fi.wall_density[c] * fi.tau[c] / (rho_p * fi.theta_p[c].max(THETA_P_MIN))
     };
     // The trial end-of-step velocity without friction, relative to each reference.
     let xa = [0, 1, 2].map(|a| v[a] + dt * acc[a]);
@@ -1267,6 +1299,23 @@ fn friction_update(
     let u_r = u_ref.map(|u| wr * u);
     let w = norm([0, 1, 2].map(|a| trial[a] - u_r[a]));
     let impulse = dt * cap / (1.0 + dt * dp);
+    if snorm > 0.0 && tp_own >= fi.theta_cp {
+        // Over-packed material separating from its support: the stress
+        // relaxes it freely (friction must not hold grains closer than
+        // close pack); Coulomb acts on the tangential part only. The correction is
+        // applied to the trial velocity, with the drag coupling unchanged.
+        let n = s.map(|c| c / snorm);
+        let rel = [0, 1, 2].map(|a| trial[a] - u_r[a]);
+        let wn = rel[0] * n[0] + rel[1] * n[1] + rel[2] * n[2];
+        if wn > 0.0 {
+            let wt = [0, 1, 2].map(|a| rel[a] - wn * n[a]);
+            let r = friction::return_ratio(norm(wt), impulse);
+            for a in 0..3 {
+                acc[a] -= (1.0 - r) * wt[a] * (1.0 + dt * dp) / dt;
+            }
+            return no_friction;
+        }
+    }
     let r = friction::return_ratio(w, impulse);
     // S from r = (1 + Δt D)/(1 + Δt D + Δt D_f); 1/S = r / (1 + Δt D (1 − r)).
     let inv_s = r / (1.0 + dt * dp * (1.0 - r));
