@@ -65,15 +65,7 @@ fn run_hopper(
     let mut check = |sim: &cpfd::solver::Simulation| {
         steps += 1;
         if bad.len() < 5 {
-            for (i, x) in sim.parcels.pos.iter().enumerate() {
-                if !sim.geo.is_open(*x) {
-                    bad.push(format!(
-                        "parcel {i} inside a wall at t = {}: {x:?}",
-                        sim.time
-                    ));
-                    break;
-                }
-            }
+            bad.extend(common::parcel_in_wall(sim));
         }
     };
     let opts = cpfd::driver::RunOptions::default();

@@ -182,18 +182,7 @@ fn run_case(case: &str, friction: bool, z_max: f64, every: f64) -> Run {
     let mut check = |sim: &Simulation| {
         steps += 1;
         if bad.len() < 5 {
-            if let Some((i, x)) = sim
-                .parcels
-                .pos
-                .iter()
-                .enumerate()
-                .find(|(_, x)| !sim.geo.is_open(**x))
-            {
-                bad.push(format!(
-                    "parcel {i} inside a wall at t = {}: {x:?}",
-                    sim.time
-                ));
-            }
+            bad.extend(common::parcel_in_wall(sim));
         }
         if sim.time >= next - 1e-9 || sim.time >= t_end - 1e-9 {
             surfaces.push((sim.time, surface(sim, 0.5 * theta_cp, z_max)));

@@ -1270,8 +1270,6 @@ fn friction_update(
             tp = tp.max(fi.theta_cp);
         }
     }
-    // Normal force per mass: the stress force's magnitude.
-    let fnorm = snorm;
     let phi = friction::packing_factor(fr, tp, fi.theta_cp);
     if phi < FRICTION_FACTOR_MIN {
         return no_friction;
@@ -1288,7 +1286,8 @@ fn friction_update(
     let xa = [0, 1, 2].map(|a| v[a] + dt * acc[a]);
     let w_int = norm([0, 1, 2].map(|a| trial[a] - u_ref[a]));
     let w_wall = norm(trial);
-    let cap_int = friction::coefficient(fr, w_int) * fnorm * phi;
+    // Normal force per mass: the stress force's magnitude.
+    let cap_int = friction::coefficient(fr, w_int) * snorm * phi;
     let cap_wall = friction::wall_coefficient(fr, w_wall) * wall * phi;
     let cap = cap_int + cap_wall;
     if cap <= 0.0 {

@@ -21,6 +21,17 @@ pub fn assert_no_loss_and_mass_balanced(summary: &cpfd::driver::Summary) {
     );
 }
 
+/// The wall guarantee (method.md §4–5) for one state: a message naming the
+/// first parcel found inside a wall, if any.
+pub fn parcel_in_wall(sim: &Simulation) -> Option<String> {
+    sim.parcels
+        .pos
+        .iter()
+        .enumerate()
+        .find(|(_, x)| !sim.geo.is_open(**x))
+        .map(|(i, x)| format!("parcel {i} inside a wall at t = {}: {x:?}", sim.time))
+}
+
 /// A run folder's monitors.csv: the header and the rows of values.
 pub fn read_monitors(out: &std::path::Path) -> (Vec<String>, Vec<Vec<f64>>) {
     let csv = std::fs::read_to_string(out.join("monitors.csv")).unwrap();

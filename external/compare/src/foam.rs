@@ -35,6 +35,15 @@ pub fn vec3(v: [f64; 3]) -> String {
     format!("({} {} {})", num(v[0]), num(v[1]), num(v[2]))
 }
 
+/// `constant/g`: the uniform gravity vector [m/s²].
+pub fn gravity_file(g: [f64; 3]) -> String {
+    format!(
+        "{}dimensions      [0 1 -2 0 0 0 0];\nvalue           {};\n",
+        header("uniformDimensionedVectorField", "constant", "g"),
+        vec3(g)
+    )
+}
+
 /// A list file body: `N\n(\nitem\n...\n)\n`.
 pub fn list_body<I: IntoIterator<Item = String>>(items: I) -> String {
     let items: Vec<String> = items.into_iter().collect();

@@ -226,14 +226,7 @@ pub(crate) fn write_system_constant(
     w("system/controlDict", control_dict)?;
     w("system/fvSchemes", fv_schemes())?;
     w("system/fvSolution", fv_solution())?;
-    w(
-        "constant/g",
-        format!(
-            "{}dimensions      [0 1 -2 0 0 0 0];\nvalue           {};\n",
-            header("uniformDimensionedVectorField", "constant", "g"),
-            vec3(scene.gravity)
-        ),
-    )?;
+    w("constant/g", foam::gravity_file(scene.gravity))?;
     w("constant/transportProperties", transport_properties(fluid))?;
     w(
         &format!("constant/turbulenceProperties.{PHASE}"),

@@ -117,14 +117,7 @@ pub fn export(scene: &Scene, out: &Path, opt: &Options) -> Result<ExportMeta> {
             header("dictionary", "system", "fvSolution")
         ),
     )?;
-    w(
-        "constant/g",
-        format!(
-            "{}dimensions      [0 1 -2 0 0 0 0];\nvalue           {};\n",
-            header("uniformDimensionedVectorField", "constant", "g"),
-            vec3(scene.gravity)
-        ),
-    )?;
+    w("constant/g", foam::gravity_file(scene.gravity))?;
     w(
         "constant/turbulenceProperties",
         format!(
