@@ -75,6 +75,16 @@ fn axis_weights(
     let mut idx = [i0, i0 + 1];
     let mut w = [1.0 - f, f];
     let n = n as i64;
+    // Both nodes inside the lattice's valid range (most parcels): the wrap,
+    // the clamp and the fold below would leave them as they are.
+    let (lo, hi) = if centred || periodic {
+        (0, n - 1)
+    } else {
+        (if ends[0] { 0 } else { 1 }, if ends[1] { n } else { n - 1 })
+    };
+    if i0 >= lo && i0 < hi {
+        return ([i0 as usize, (i0 + 1) as usize], w);
+    }
     if centred {
         for q in 0..2 {
             if periodic {
@@ -267,6 +277,12 @@ impl<'a> Mapper<'a> {
 }
 
 impl Stencil {
+    /// No nodes: every weight zero.
+    pub const EMPTY: Stencil = Stencil {
+        idx: [0; 8],
+        w: [0.0; 8],
+    };
+
     /// Σ w field[idx]: the value of `field` at the stencil's position.
     #[inline(always)]
     pub fn gather(&self, field: &[f64]) -> f64 {
@@ -371,6 +387,41 @@ impl Deposit {
         S: Fn(usize) -> [Stencil; K] + Sync,
         F: Fn(usize, usize, &Stencil, &mut [f64]) -> bool + Sync,
     {
+        self.run_prepared(
+            n,
+            lat,
+            [(); CHUNKS],
+            stencils,
+            |_, _, _, _| {},
+            |_, p, _, k, st, v| values(p, k, st, v),
+            out,
+        );
+    }
+
+    /// [`Deposit::run_multi`] with a per-parcel stage that writes results of
+    /// its own: `states[c]` belongs to chunk `c` (the parcels of
+    /// [`chunk_range`]`(n, c)`, e.g. that range of some per-parcel arrays, see
+    /// [`split_chunks`]); `prepare(&mut states[c], p, p − start, &stencils)`
+    /// runs once per parcel, on the stencils of the deposit, before
+    /// `values(&states[c], p, p − start, k, &st, v)` gives its quantities.
+    /// So a kernel that gathers from the grid and a deposit of what it
+    /// computes share one pass over the parcels and one set of stencils.
+    #[allow(clippy::too_many_arguments)]
+    pub fn run_prepared<const K: usize, T, S, P, F>(
+        &mut self,
+        n: usize,
+        lat: [usize; K],
+        states: [T; CHUNKS],
+        stencils: S,
+        prepare: P,
+        values: F,
+        out: [&mut [&mut [f64]]; K],
+    ) where
+        T: Send,
+        S: Fn(usize) -> [Stencil; K] + Sync,
+        P: Fn(&mut T, usize, usize, &[Stencil; K]) + Sync,
+        F: Fn(&T, usize, usize, usize, &Stencil, &mut [f64]) -> bool + Sync,
+    {
         let segs: [Segment; K] = lat.map(|l| self.segs[l]);
         let nqs: [usize; K] = std::array::from_fn(|k| out[k].len());
         for k in 0..K {
@@ -383,35 +434,39 @@ impl Deposit {
                 );
             }
         }
-        let chunk = n.div_ceil(CHUNKS).max(1);
-        self.bufs.par_iter_mut().enumerate().for_each(|(c, buf)| {
-            for (sg, nq) in segs.iter().zip(nqs) {
-                buf[sg.offset..sg.offset + nq * sg.len]
-                    .iter_mut()
-                    .for_each(|v| *v = 0.0);
-            }
-            let start = (c * chunk).min(n);
-            let end = ((c + 1) * chunk).min(n);
-            let mut vals = [0.0f64; 16];
-            for p in start..end {
-                let sts = stencils(p);
-                for k in 0..K {
-                    let (st, sg, nq) = (&sts[k], segs[k], nqs[k]);
-                    if !values(p, k, st, &mut vals[..nq]) {
-                        continue;
-                    }
-                    let b = &mut buf[sg.offset..sg.offset + nq * sg.len];
-                    for q in 0..8 {
-                        let w = st.w[q];
-                        if w != 0.0 {
-                            for (j, v) in vals[..nq].iter().enumerate() {
-                                b[j * sg.len + st.idx[q]] += w * v;
+        self.bufs
+            .par_iter_mut()
+            .zip(states.into_par_iter())
+            .enumerate()
+            .for_each(|(c, (buf, mut state))| {
+                for (sg, nq) in segs.iter().zip(nqs) {
+                    buf[sg.offset..sg.offset + nq * sg.len]
+                        .iter_mut()
+                        .for_each(|v| *v = 0.0);
+                }
+                let range = chunk_range(n, c);
+                let start = range.start;
+                let mut vals = [0.0f64; 16];
+                for p in range {
+                    let sts = stencils(p);
+                    prepare(&mut state, p, p - start, &sts);
+                    for k in 0..K {
+                        let (st, sg, nq) = (&sts[k], segs[k], nqs[k]);
+                        if nq == 0 || !values(&state, p, p - start, k, st, &mut vals[..nq]) {
+                            continue;
+                        }
+                        let b = &mut buf[sg.offset..sg.offset + nq * sg.len];
+                        for q in 0..8 {
+                            let w = st.w[q];
+                            if w != 0.0 {
+                                for (j, v) in vals[..nq].iter().enumerate() {
+                                    b[j * sg.len + st.idx[q]] += w * v;
+                                }
                             }
                         }
                     }
                 }
-            }
-        });
+            });
         let bufs = &self.bufs;
         for (k, o) in out.into_iter().enumerate() {
             let sg = segs[k];
@@ -427,6 +482,25 @@ impl Deposit {
             }
         }
     }
+}
+
+/// The parcels of deposition chunk `c` of `n`: fixed by `n` alone.
+pub fn chunk_range(n: usize, c: usize) -> std::ops::Range<usize> {
+    let chunk = n.div_ceil(CHUNKS).max(1);
+    (c * chunk).min(n)..((c + 1) * chunk).min(n)
+}
+
+/// `v` split at the chunk boundaries of `n` parcels ([`chunk_range`]); an
+/// array shorter than `n` (an unused per-parcel array, empty) gives what
+/// of it falls in each chunk.
+pub fn split_chunks<X>(mut v: &mut [X], n: usize) -> [&mut [X]; CHUNKS] {
+    std::array::from_fn(|c| {
+        let r = chunk_range(n, c);
+        let len = r.len().min(v.len());
+        let (head, tail) = std::mem::take(&mut v).split_at_mut(len);
+        v = tail;
+        head
+    })
 }
 
 #[cfg(test)]

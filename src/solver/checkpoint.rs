@@ -135,8 +135,7 @@ impl Simulation {
             trial_vel: _,
             exited: _,
             old_pos: _,
-            cell_dep: _,
-            face_dep: _,
+            dep: _,
         } = self;
         w.tag("SIM")?;
         w.usize(grid.ncells())?;

@@ -20,7 +20,9 @@ use crate::fluid::{sync_periodic_faces, Fluid, FluidError};
 use crate::geometry::{Geometry, WallOutcome};
 use crate::grid::Grid;
 use crate::models::{damping, drag, friction, harris_crighton};
-use crate::particles::mapping::{Deposit, FaceValidity, Lattice, Mapper};
+use crate::particles::mapping::{
+    chunk_range, split_chunks, Deposit, FaceValidity, Lattice, Mapper, Stencil, CHUNKS,
+};
 use crate::particles::Parcels;
 use crate::scene::{Boundary, Scene, Vec3};
 use rayon::prelude::*;
@@ -181,8 +183,9 @@ pub struct Simulation {
     damping_rate: Vec<f64>,
     exited: Vec<bool>,
     old_pos: Vec<Vec3>,
-    cell_dep: Deposit,
-    face_dep: Deposit,
+    /// Deposition buffers of the face lattices 0–2 (5 quantities each) and
+    /// the cells ([`DEP_CELL`]; the species' θp and the damping sums).
+    dep: Deposit,
     valid: FaceValidity,
     pub timers: Timers,
     pub balance: Balance,
@@ -291,11 +294,11 @@ impl Simulation {
             },
             exited: Vec::new(),
             old_pos: Vec::new(),
-            cell_dep: Deposit::new(nc, 1 + nsp),
-            face_dep: Deposit::lattices(&[
+            dep: Deposit::lattices(&[
                 (grid.nfaces(0), 5),
                 (grid.nfaces(1), 5),
                 (grid.nfaces(2), 5),
+                (nc, (1 + nsp).max(2)),
             ]),
             valid: FaceValidity { ends },
             grid,
@@ -418,8 +421,10 @@ impl Simulation {
     pub fn map_to_grid(&mut self) {
         let t0 = Instant::now();
         let nsp = self.rho_species.len();
+        // The face solids fraction and velocity serve the fluid and the
+        // stress (and friction, which needs the stress) only.
+        let faces = self.fluid.is_some() || self.scene.stress.is_some();
         {
-            let mut cell_dep = std::mem::take(&mut self.cell_dep);
             let m = mapper(&self.grid, &self.geo, self.valid);
             let p = &self.parcels;
             // The output slices: a fixed array (no allocation in the step) for
@@ -438,19 +443,47 @@ impl Simulation {
                 many.extend(ts.iter_mut().map(|s| s.as_mut_slice()));
                 &mut many
             };
-            cell_dep.run(
-                p.len(),
-                |i| m.stencil(Lattice::Cell, p.pos[i]),
-                |i, _, v| {
-                    let sv = p.solids_volume(i);
-                    v.iter_mut().for_each(|x| *x = 0.0);
-                    v[0] = sv;
-                    v[1 + p.species[i] as usize] = sv;
-                    true
-                },
-                outs,
-            );
-            self.cell_dep = cell_dep;
+            // θp per species on the cells; with faces, also θpf and the
+            // solids momentum on the three face lattices, in the same pass.
+            let cell_values = |i: usize, v: &mut [f64]| {
+                let sv = p.solids_volume(i);
+                v.iter_mut().for_each(|x| *x = 0.0);
+                v[0] = sv;
+                v[1 + p.species[i] as usize] = sv;
+                true
+            };
+            if faces {
+                let [t0, t1, t2] = &mut self.theta_pf;
+                let [u0, u1, u2] = &mut self.solids_vel;
+                self.dep.run_multi(
+                    p.len(),
+                    [0, 1, 2, DEP_CELL],
+                    |i| m.stencils(p.pos[i]),
+                    |i, k, _, v| {
+                        if k == DEP_CELL {
+                            return cell_values(i, v);
+                        }
+                        let sv = p.solids_volume(i);
+                        v[0] = sv;
+                        v[1] = sv * p.vel[i][k];
+                        true
+                    },
+                    [
+                        &mut [t0.as_mut_slice(), u0.as_mut_slice()],
+                        &mut [t1.as_mut_slice(), u1.as_mut_slice()],
+                        &mut [t2.as_mut_slice(), u2.as_mut_slice()],
+                        outs,
+                    ],
+                );
+            } else {
+                self.dep.run_multi(
+                    p.len(),
+                    [DEP_CELL],
+                    |i| [m.stencil(Lattice::Cell, p.pos[i])],
+                    |i, _, _, v| cell_values(i, v),
+                    [outs],
+                );
+            }
         }
         let norm = &self.cell_norm;
         let scale = |v: &mut Vec<f64>| {
@@ -461,32 +494,6 @@ impl Simulation {
         scale(&mut self.theta_p);
         for s in self.theta_p_species.iter_mut() {
             scale(s);
-        }
-        // The face solids fraction and velocity serve the fluid and the
-        // stress (and friction, which needs the stress) only.
-        let faces = self.fluid.is_some() || self.scene.stress.is_some();
-        if faces {
-            // All three face lattices in one pass over the parcels.
-            let m = mapper(&self.grid, &self.geo, self.valid);
-            let p = &self.parcels;
-            let [t0, t1, t2] = &mut self.theta_pf;
-            let [u0, u1, u2] = &mut self.solids_vel;
-            deposit_on_faces(
-                &mut self.face_dep,
-                &m,
-                &p.pos,
-                |i, a, v| {
-                    let sv = p.solids_volume(i);
-                    v[0] = sv;
-                    v[1] = sv * p.vel[i][a];
-                    true
-                },
-                [
-                    &mut [t0.as_mut_slice(), u0.as_mut_slice()],
-                    &mut [t1.as_mut_slice(), u1.as_mut_slice()],
-                    &mut [t2.as_mut_slice(), u2.as_mut_slice()],
-                ],
-            );
         }
         for a in (0..3).filter(|_| faces) {
             let fnorm = &self.face_norm[a];
@@ -798,9 +805,9 @@ impl Simulation {
             let p = &self.parcels;
             let fl = self.fluid.as_ref();
             let rho_sp = &self.rho_species;
-            // The parcel's (D, a, trial velocity).
-            let kernel = |i: usize| -> (f64, Vec3, Vec3) {
-                let x = p.pos[i];
+            // The parcel's (D, a, trial velocity), from its stencils on the
+            // face lattices 0–2 and the cells (one set of axis weights).
+            let kernel = |i: usize, sts: &[Stencil; 4]| -> (f64, Vec3, Vec3) {
                 let rho_p = rho_sp[p.species[i] as usize];
                 let mut uf = [0.0; 3];
                 let mut gp = [0.0; 3];
@@ -808,8 +815,6 @@ impl Simulation {
                 if let Some(f) = fl {
                     // One stencil per axis for the fluid velocity and the pressure gradient.
                     let mut slip2 = 0.0;
-                    // The three face stencils and the cell one from one set of axis weights.
-                    let sts = m.stencils(x);
                     for (a, st) in sts[..3].iter().enumerate() {
                         let (mut u, mut gpa) = (0.0, 0.0);
                         for q in 0..8 {
@@ -830,22 +835,44 @@ impl Simulation {
                 (dp, ac, tr)
             };
             if stress {
-                self.dprime
-                    .par_iter_mut()
-                    .zip(self.accel.par_iter_mut())
-                    .zip(self.trial.par_iter_mut())
-                    .enumerate()
-                    .for_each(|(i, ((d, acc), tr))| (*d, *acc, *tr) = kernel(i));
+                // The face means of the trial velocities in the same pass
+                // (with the weights of θpf: the parcels have not moved).
+                let states: [_; CHUNKS] = {
+                    let mut d = split_chunks(&mut self.dprime, n).into_iter();
+                    let mut a = split_chunks(&mut self.accel, n).into_iter();
+                    let mut t = split_chunks(&mut self.trial, n).into_iter();
+                    std::array::from_fn(|_| {
+                        (d.next().unwrap(), a.next().unwrap(), t.next().unwrap())
+                    })
+                };
+                let [v0, v1, v2] = &mut self.trial_vel;
+                self.dep.run_prepared(
+                    n,
+                    [0, 1, 2, DEP_CELL],
+                    states,
+                    |i| m.stencils(p.pos[i]),
+                    |(d, acc, tr), i, l, sts| (d[l], acc[l], tr[l]) = kernel(i, sts),
+                    |(_, _, tr), i, l, k, _, v| {
+                        v[0] = p.solids_volume(i) * tr[l][k];
+                        true
+                    },
+                    [
+                        &mut [v0.as_mut_slice()],
+                        &mut [v1.as_mut_slice()],
+                        &mut [v2.as_mut_slice()],
+                        &mut [],
+                    ],
+                );
             } else {
                 self.dprime
                     .par_iter_mut()
                     .zip(self.accel.par_iter_mut())
                     .enumerate()
-                    .for_each(|(i, (d, acc))| (*d, *acc, _) = kernel(i));
+                    .for_each(|(i, (d, acc))| (*d, *acc, _) = kernel(i, &m.stencils(p.pos[i])));
             }
         }
         if stress {
-            self.face_means(true);
+            self.normalise_face_means();
         }
         self.timers.forces += t0.elapsed().as_secs_f64();
     }
@@ -860,7 +887,7 @@ impl Simulation {
             let tr = &self.trial;
             let [v0, v1, v2] = &mut self.trial_vel;
             deposit_on_faces(
-                &mut self.face_dep,
+                &mut self.dep,
                 &m,
                 &p.pos,
                 |i, a, v| {
@@ -875,6 +902,12 @@ impl Simulation {
                 ],
             );
         }
+        self.normalise_face_means();
+    }
+
+    /// The face sums of `trial_vel` divided by their weights θpf × the
+    /// mapping normaliser (0 where no parcel is).
+    fn normalise_face_means(&mut self) {
         for a in 0..3 {
             let (tpf, fnorm) = (&self.theta_pf[a], &self.face_norm[a]);
             self.trial_vel[a]
@@ -916,101 +949,103 @@ impl Simulation {
             self.fric_scale.clear();
         }
         let dt = self.dt;
-        if let Some(stress) = self.scene.stress {
-            let m = mapper(&self.grid, &self.geo, self.valid);
-            let grid = &self.grid;
-            let hmin = grid.min_spacing();
-            let p = &self.parcels;
-            let rho_sp = &self.rho_species;
-            let sg = &self.stress_grad;
-            let (theta_p, tau, usol) = (&self.theta_p, &self.tau, &self.solids_vel);
-            let (wall_density, cell_open) = (&self.wall_density, &self.geo.cell_open);
-            let trial = &self.trial;
-            let shear = self.shear.as_ref().map(|s| &s.accel);
-            // The parcel's (D', (xa' − v)/Δt, 1/S) from its D and non-stress acceleration.
-            let kernel = |i: usize, dp: f64, ac: Vec3| -> (f64, Vec3, f64) {
-                let x = p.pos[i];
-                let rho_p = rho_sp[p.species[i] as usize];
-                let mut s = [0.0; 3];
-                let sts = m.face_stencils(x);
-                for (a, st) in sts.iter().enumerate() {
-                    s[a] = -st.gather(&sg[a]) / rho_p;
-                }
-                let mut acc = [0.0; 3];
-                let mut sh = [0.0; 3];
-                if let Some(sa) = shear {
-                    for (a, st) in sts.iter().enumerate() {
-                        sh[a] = st.gather(&sa[a]);
-                    }
-                }
-                for a in 0..3 {
-                    acc[a] = ac[a] + s[a] + sh[a];
-                }
-                match fric.as_ref() {
-                    Some(fr) => {
-                        let fi = FrictionInput {
-                            fr,
-                            theta_cp: stress.theta_cp,
-                            m: &m,
-                            grid,
-                            hmin,
-                            theta_p,
-                            tau,
-                            usol,
-                            wall_density,
-                            cell_open,
-                        };
-                        let tr =
-                            [0, 1, 2].map(|a| trial[i][a] + dt * (s[a] + sh[a]) / (1.0 + dt * dp));
-                        let (d, inv_s) =
-                            friction_update(&fi, x, p.vel[i], rho_p, dp, tr, s, dt, &mut acc);
-                        (d, acc, inv_s)
-                    }
-                    None => (dp / (1.0 + dt * dp), acc, 1.0),
-                }
+        let stress = self.scene.stress;
+        let m = mapper(&self.grid, &self.geo, self.valid);
+        let grid = &self.grid;
+        let hmin = grid.min_spacing();
+        let p = &self.parcels;
+        let rho_sp = &self.rho_species;
+        let sg = &self.stress_grad;
+        let (theta_p, tau, usol) = (&self.theta_p, &self.tau, &self.solids_vel);
+        let (wall_density, cell_open) = (&self.wall_density, &self.geo.cell_open);
+        let trial = &self.trial;
+        let shear = self.shear.as_ref().map(|s| &s.accel);
+        // The parcel's (D', (xa' − v)/Δt, 1/S) from its D, its non-stress
+        // acceleration and its stencils on the face lattices.
+        let kernel = |i: usize, dp: f64, ac: Vec3, sts: &[Stencil; 3]| -> (f64, Vec3, f64) {
+            let Some(stress) = stress else {
+                return (dp / (1.0 + dt * dp), ac, 1.0);
             };
-            if fric.is_some() {
-                self.dprime
-                    .par_iter_mut()
-                    .zip(self.accel.par_iter_mut())
-                    .zip(self.fric_scale.par_iter_mut())
-                    .enumerate()
-                    .for_each(|(i, ((dpr, acc), fsc))| (*dpr, *acc, *fsc) = kernel(i, *dpr, *acc));
-            } else {
-                self.dprime
-                    .par_iter_mut()
-                    .zip(self.accel.par_iter_mut())
-                    .enumerate()
-                    .for_each(|(i, (dpr, acc))| (*dpr, *acc, _) = kernel(i, *dpr, *acc));
+            let x = p.pos[i];
+            let rho_p = rho_sp[p.species[i] as usize];
+            let mut s = [0.0; 3];
+            for (a, st) in sts.iter().enumerate() {
+                s[a] = -st.gather(&sg[a]) / rho_p;
             }
-        } else {
-            self.dprime.par_iter_mut().for_each(|d| *d /= 1.0 + dt * *d);
-        }
+            let mut acc = [0.0; 3];
+            let mut sh = [0.0; 3];
+            if let Some(sa) = shear {
+                for (a, st) in sts.iter().enumerate() {
+                    sh[a] = st.gather(&sa[a]);
+                }
+            }
+            for a in 0..3 {
+                acc[a] = ac[a] + s[a] + sh[a];
+            }
+            match fric.as_ref() {
+                Some(fr) => {
+                    let fi = FrictionInput {
+                        fr,
+                        theta_cp: stress.theta_cp,
+                        m: &m,
+                        grid,
+                        hmin,
+                        theta_p,
+                        tau,
+                        usol,
+                        wall_density,
+                        cell_open,
+                    };
+                    let tr = [0, 1, 2].map(|a| trial[i][a] + dt * (s[a] + sh[a]) / (1.0 + dt * dp));
+                    let (d, inv_s) =
+                        friction_update(&fi, x, p.vel[i], rho_p, dp, tr, s, dt, &mut acc);
+                    (d, acc, inv_s)
+                }
+                None => (dp / (1.0 + dt * dp), acc, 1.0),
+            }
+        };
+        // The per-parcel results into `dprime`, `accel` and (with friction)
+        // `fric_scale`, chunk `l`-th parcel by parcel.
+        let update = |(d, acc, fs): &mut (&mut [f64], &mut [Vec3], &mut [f64]),
+                      i: usize,
+                      l: usize,
+                      sts: &[Stencil; 3]| {
+            let (dd, aa, ff) = kernel(i, d[l], acc[l], sts);
+            (d[l], acc[l]) = (dd, aa);
+            if !fs.is_empty() {
+                fs[l] = ff;
+            }
+        };
+        let states: [_; CHUNKS] = {
+            let mut d = split_chunks(&mut self.dprime, n).into_iter();
+            let mut a = split_chunks(&mut self.accel, n).into_iter();
+            let mut f = split_chunks(&mut self.fric_scale, n).into_iter();
+            std::array::from_fn(|_| (d.next().unwrap(), a.next().unwrap(), f.next().unwrap()))
+        };
         if let Some(fl) = self.fluid.as_mut() {
-            // The three face lattices in one pass over the parcels.
-            let m = mapper(&self.grid, &self.geo, self.valid);
-            let p = &self.parcels;
-            let (dpr, acc, fsc) = (&self.dprime, &self.accel, &self.fric_scale);
-            let rho_sp = &self.rho_species;
+            // The fluid's implicit-drag sums on the three face lattices, in
+            // the same pass over the parcels and with the same stencils.
             let [b0, b1, b2] = &mut fl.beta;
             let [s0, s1, s2] = &mut fl.src;
             let [c0, c1, c2] = &mut fl.solids_coef;
             let [f0, f1, f2] = &mut fl.solids_flux;
             let [m0, m1, m2] = &mut fl.solids_mobility;
-            deposit_on_faces(
-                &mut self.face_dep,
-                &m,
-                &p.pos,
-                |i, a, v| {
+            self.dep.run_prepared(
+                n,
+                [0, 1, 2],
+                states,
+                |i| m.face_stencils(p.pos[i]),
+                update,
+                |(dpr, acc, fsc), i, l, a, _, v| {
                     let sv = p.solids_volume(i);
                     let mass = sv * rho_sp[p.species[i] as usize];
-                    let x = p.vel[i][a] + dt * acc[i][a];
+                    let x = p.vel[i][a] + dt * acc[l][a];
                     // 1/S of the friction (1 without): the parcel's own response.
-                    let is = if fsc.is_empty() { 1.0 } else { fsc[i] };
-                    let dps = dpr[i] * is;
+                    let is = if fsc.is_empty() { 1.0 } else { fsc[l] };
+                    let dps = dpr[l] * is;
                     // Per unit volume of the face node: scaled by 1/N below.
-                    v[0] = mass * dpr[i];
-                    v[1] = mass * dpr[i] * x;
+                    v[0] = mass * dpr[l];
+                    v[1] = mass * dpr[l] * x;
                     v[2] = sv * dt * dps;
                     v[3] = sv * (1.0 - dt * dps) * x;
                     v[4] = sv * (1.0 - dt * dps) * dt * is / rho_sp[p.species[i] as usize];
@@ -1040,6 +1075,21 @@ impl Simulation {
                     ],
                 ],
             );
+        } else {
+            states.into_par_iter().enumerate().for_each(|(c, mut st)| {
+                let r = chunk_range(n, c);
+                let start = r.start;
+                for i in r {
+                    let sts = if stress.is_some() {
+                        m.face_stencils(p.pos[i])
+                    } else {
+                        [Stencil::EMPTY; 3]
+                    };
+                    update(&mut st, i, i - start, &sts);
+                }
+            });
+        }
+        if self.fluid.is_some() {
             for a in 0..3 {
                 {
                     // Per unit open volume of each face node (its mapping normaliser), so
@@ -1170,14 +1220,14 @@ impl Simulation {
         self.face_means(false);
         // Σ np f² (into `mobility`, whose use is over) and Σ np f per cell.
         {
-            let mut dep = std::mem::take(&mut self.cell_dep);
             let m = mapper(&self.grid, &self.geo, self.valid);
             let p = &self.parcels;
             let (ubar, tp) = (&self.trial_vel, &self.theta_p);
-            dep.run(
+            self.dep.run_multi(
                 p.len(),
-                |i| m.stencil(Lattice::Cell, p.pos[i]),
-                |i, _, v| {
+                [DEP_CELL],
+                |i| [m.stencil(Lattice::Cell, p.pos[i])],
+                |i, _, _, v| {
                     let x = p.pos[i];
                     let mut w2 = 0.0;
                     for (a, ub) in ubar.iter().enumerate() {
@@ -1190,12 +1240,11 @@ impl Simulation {
                     v[1] = p.np[i] * f;
                     true
                 },
-                &mut [
+                [&mut [
                     self.mobility.as_mut_slice(),
                     self.damping_rate.as_mut_slice(),
-                ],
+                ]],
             );
-            self.cell_dep = dep;
         }
         self.damping_rate
             .par_iter_mut()
@@ -1482,6 +1531,9 @@ struct FrictionInput<'a> {
     wall_density: &'a [f64],
     cell_open: &'a [f64],
 }
+
+/// The cell lattice's number in [`Simulation::dep`] (after the face lattices 0–2).
+const DEP_CELL: usize = 3;
 
 /// Deposits every parcel on the three face lattices in one pass (`dep` made
 /// with those lattices, numbered 0–2): `values(p, a, v)` gives parcel `p`'s
