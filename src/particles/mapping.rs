@@ -48,6 +48,12 @@ pub struct Mapper<'a> {
     /// Open fraction 1 on every node of the face lattices 0–2 and the cells
     /// (index 3), from [`unit_open`]; [`Mapper::new`] fills it in.
     pub unit_open: [bool; 4],
+    /// Per cell, from [`open_blocks`]: every node that a stencil of a point
+    /// in the cell can reach, on every lattice, has open fraction 1, so the
+    /// stencil skips the open fractions and the renormalisation there (the
+    /// weights then sum to 1 to round-off instead of exactly). Empty: not
+    /// known, renormalise everywhere.
+    pub open_block: &'a [bool],
     /// 1 / h per axis (a product instead of a division per parcel and axis).
     pub inv_h: Vec3,
 }
@@ -122,6 +128,9 @@ const CELL: usize = 3;
 struct Axes {
     face: [([usize; 2], [f64; 2]); 3],
     centred: [([usize; 2], [f64; 2]); 3],
+    /// The flat index of the cell that holds the point, or `usize::MAX`
+    /// when it is outside the grid (or on its upper end).
+    cell: usize,
 }
 
 impl<'a> Mapper<'a> {
@@ -140,6 +149,7 @@ impl<'a> Mapper<'a> {
             cell_open,
             face_open,
             unit_open: unit_open(cell_open, face_open),
+            open_block: &[],
             inv_h: grid.h.map(|h| 1.0 / h),
         }
     }
@@ -189,12 +199,21 @@ impl<'a> Mapper<'a> {
         let mut ax = Axes {
             face: [([0; 2], [0.0; 2]); 3],
             centred: [([0; 2], [0.0; 2]); 3],
+            cell: 0,
         };
+        let mut inside = true;
+        let mut stride = 1;
         for a in 0..3 {
             let s = (x[a] - g.origin[a]) * self.inv_h[a];
             let (n, per, ends) = (g.n[a], g.periodic[a], self.valid.ends[a]);
             ax.face[a] = axis_weights(s - 0.0, n, false, per, ends);
             ax.centred[a] = axis_weights(s - 0.5, n, true, per, ends);
+            inside &= s >= 0.0 && s < n as f64;
+            ax.cell += stride * (s as usize);
+            stride *= n;
+        }
+        if !inside {
+            ax.cell = usize::MAX;
         }
         ax
     }
@@ -242,7 +261,7 @@ impl<'a> Mapper<'a> {
         }
         let plane = dims[0] * dims[1];
         let mut sum = 0.0;
-        if self.unit_open[L] {
+        if self.unit_open[L] || self.open_block.get(ax.cell).copied().unwrap_or(false) {
             // Open everywhere: the weights are a product of 1-D pairs that
             // each sum to 1 (folded ones too), so Σ w = 1 to round-off and
             // no renormalisation is needed.
@@ -303,6 +322,76 @@ pub fn unit_open(cell_open: &[f64], face_open: [&[f64]; 3]) -> [bool; 4] {
         all(face_open[2]),
         all(cell_open),
     ]
+}
+
+/// Per cell of `grid`: whether every node a stencil of a point in the cell
+/// can reach has open fraction 1 — the cells within one of it on the cell
+/// lattice, and on the faces of axis `a` the cell's own two faces along `a`
+/// (those that are unknowns, see [`FaceValidity`]) in the cells within one
+/// of it across `a` (wrapped on periodic axes, clamped at the ends). See
+/// [`Mapper::open_block`].
+pub fn open_blocks(
+    grid: &Grid,
+    valid: FaceValidity,
+    cell_open: &[f64],
+    face_open: [&[f64]; 3],
+) -> Vec<bool> {
+    let n = grid.n;
+    // The nodes along axis `b` for cell index `i`: centred (i − 1 ..= i + 1)
+    // or, on the faces normal to `b`, i and i + 1 (valid ones only).
+    let along = |b: usize, i: usize, faces: bool| -> ([usize; 3], usize) {
+        let nb = n[b] as i64;
+        let i = i as i64;
+        let mut out = [0usize; 3];
+        let mut k = 0;
+        let cand: &[i64] = if faces {
+            &[i, i + 1]
+        } else {
+            &[i - 1, i, i + 1]
+        };
+        for &c in cand {
+            let c = if grid.periodic[b] {
+                c.rem_euclid(nb)
+            } else if faces {
+                let lo = if valid.ends[b][0] { 0 } else { 1 };
+                let hi = if valid.ends[b][1] { nb } else { nb - 1 };
+                if c < lo || c > hi {
+                    continue;
+                }
+                c
+            } else {
+                c.clamp(0, nb - 1)
+            };
+            out[k] = c as usize;
+            k += 1;
+        }
+        (out, k)
+    };
+    (0..grid.ncells())
+        .into_par_iter()
+        .map(|c| {
+            let ijk = [c % n[0], (c / n[0]) % n[1], c / (n[0] * n[1])];
+            for lat in 0..4 {
+                let mut dims = n;
+                if lat < 3 {
+                    dims[lat] += 1;
+                }
+                let open: &[f64] = if lat == 3 { cell_open } else { face_open[lat] };
+                let ax: [([usize; 3], usize); 3] =
+                    std::array::from_fn(|b| along(b, ijk[b], lat == b));
+                for &k in &ax[2].0[..ax[2].1] {
+                    for &j in &ax[1].0[..ax[1].1] {
+                        for &i in &ax[0].0[..ax[0].1] {
+                            if open[i + dims[0] * (j + dims[1] * k)] != 1.0 {
+                                return false;
+                            }
+                        }
+                    }
+                }
+            }
+            true
+        })
+        .collect()
 }
 
 /// Number of deposition chunks: fixed, so sums do not depend on the thread count.
@@ -570,6 +659,65 @@ mod tests {
             1.0 + 0.8 - 0.55 + 0.15,
             max_relative = 1e-12
         );
+    }
+
+    /// `open_blocks`: a cell is flagged exactly when no stencil of a point in
+    /// it reaches a node that is not fully open, and there the shortcut's
+    /// weights are the renormalised ones to round-off. Reference: the
+    /// stencil's reach, from `axis_weights` (cells ±1, a cell's own faces).
+    #[test]
+    fn open_blocks_flag_the_cells_whose_stencils_see_only_open_nodes() {
+        for periodic in [[false; 3], [true, false, true]] {
+            let g = Grid::new([0.0; 3], [1.0; 3], [7, 7, 7], periodic);
+            let mut open = vec![1.0; g.ncells()];
+            let mut fo = [0, 1, 2].map(|a| vec![1.0; g.nfaces(a)]);
+            // One half-open cell at (1, 3, 5), and its upper x face.
+            let c0 = g.cell(1, 3, 5);
+            open[c0] = 0.5;
+            fo[0][2 + 8 * (3 + 7 * 5)] = 0.5;
+            let ends = [[true; 2]; 3];
+            let ob = open_blocks(&g, FaceValidity { ends }, &open, [&fo[0], &fo[1], &fo[2]]);
+            for c in 0..g.ncells() {
+                let [i, j, k] = g.cell_ijk(c);
+                let d = |a: i64, b: i64, n: i64, per: bool| {
+                    let d = (a - b).abs();
+                    if per {
+                        d.min(n - d)
+                    } else {
+                        d
+                    }
+                };
+                // Within one of the closed cell on every axis, or a cell
+                // whose face lattice reaches the closed face: x = 1 or 2
+                // (its own faces 1–2 or 2–3), y, z within one.
+                let near_cell = d(i as i64, 1, 7, periodic[0]) <= 1
+                    && d(j as i64, 3, 7, false) <= 1
+                    && d(k as i64, 5, 7, periodic[2]) <= 1;
+                let near_face = (i == 1 || i == 2)
+                    && d(j as i64, 3, 7, false) <= 1
+                    && d(k as i64, 5, 7, periodic[2]) <= 1;
+                assert_eq!(ob[c], !(near_cell || near_face), "cell {:?}", (i, j, k));
+            }
+            let mut m = Mapper::new(&g, FaceValidity { ends }, &open, [&fo[0], &fo[1], &fo[2]]);
+            let full = Mapper::new(&g, FaceValidity { ends }, &open, [&fo[0], &fo[1], &fo[2]]);
+            m.open_block = &ob;
+            for s in 0..2000 {
+                let t = s as f64 / 1999.0;
+                let x = [t, (t * 7.3).fract(), (t * 13.7).fract()];
+                for lat in [
+                    Lattice::Cell,
+                    Lattice::Face(0),
+                    Lattice::Face(1),
+                    Lattice::Face(2),
+                ] {
+                    let (a, b) = (m.stencil(lat, x), full.stencil(lat, x));
+                    assert_eq!(a.idx, b.idx);
+                    for q in 0..8 {
+                        assert!((a.w[q] - b.w[q]).abs() < 1e-15, "{x:?} {lat:?}");
+                    }
+                }
+            }
+        }
     }
 
     #[test]

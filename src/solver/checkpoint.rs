@@ -122,6 +122,7 @@ impl Simulation {
             damping_rate: _,
             // Rebuilt from the restored walls.
             cell_norm: _,
+            open_block: _,
             face_norm: _,
             // Scratch of one step: rewritten before being read.
             mobility: _,

@@ -229,7 +229,7 @@ pub fn mapping_norms(
         return (cell, face);
     }
     let hmax = grid.h[0].max(grid.h[1]).max(grid.h[2]);
-    let m = super::mapper(grid, geo, valid);
+    let m = super::mapper(grid, geo, valid, &[]);
     // Nodes within two cells of a solid are integrated; their sample points
     // come from the cells within four.
     let near = |c: usize, r: f64| geo.wall_clearance[c] < r * hmax;

@@ -21,7 +21,7 @@ use crate::geometry::{Geometry, WallOutcome};
 use crate::grid::Grid;
 use crate::models::{damping, drag, friction, harris_crighton};
 use crate::particles::mapping::{
-    chunk_range, split_chunks, Deposit, FaceValidity, Lattice, Mapper, Stencil, CHUNKS,
+    self, chunk_range, split_chunks, Deposit, FaceValidity, Lattice, Mapper, Stencil, CHUNKS,
 };
 use crate::particles::Parcels;
 use crate::scene::{Boundary, Scene, Vec3};
@@ -117,15 +117,21 @@ pub struct Balance {
     pub mass_lost: f64,
 }
 
-fn mapper<'a>(grid: &'a Grid, geo: &'a Geometry, valid: FaceValidity) -> Mapper<'a> {
+fn mapper<'a>(
+    grid: &'a Grid,
+    geo: &'a Geometry,
+    valid: FaceValidity,
+    open_block: &'a [bool],
+) -> Mapper<'a> {
     Mapper {
         grid,
         valid,
         cell_open: &geo.cell_open,
         face_open: [&geo.face_open[0], &geo.face_open[1], &geo.face_open[2]],
-        // Always renormalise by the open fractions (the mapping normalisers
-        // assume it; the unit-open shortcut changes results at round-off).
+        // The shortcut for lattices open everywhere is taken per cell, by
+        // `open_block` (empty: renormalise everywhere).
         unit_open: [false; 4],
+        open_block,
         inv_h: grid.h.map(|h| 1.0 / h),
     }
 }
@@ -174,6 +180,9 @@ pub struct Simulation {
     /// and face node: the normaliser that turns deposited solids volume into
     /// θp (see [`init::mapping_norms`]). The open volume away from walls.
     cell_norm: Vec<f64>,
+    /// Per cell: the stencils of points in it reach only fully open nodes
+    /// ([`mapping::open_blocks`], [`Mapper::open_block`]).
+    open_block: Vec<bool>,
     face_norm: [Vec<f64>; 3],
     /// Wall area per open volume of each cell [1/m], weighted by the wall
     /// normal stress per τp, K + (1 − K) cos²β (empty without friction).
@@ -279,6 +288,7 @@ impl Simulation {
             accel: Vec::new(),
             fric_scale: Vec::new(),
             cell_norm: Vec::new(),
+            open_block: Vec::new(),
             face_norm: [Vec::new(), Vec::new(), Vec::new()],
             trial: Vec::new(),
             trial_vel: if scene.stress.is_some() {
@@ -366,6 +376,13 @@ impl Simulation {
     /// friction, the wall area per volume.
     pub(crate) fn refresh_open_fractions(&mut self) {
         (self.cell_norm, self.face_norm) = init::mapping_norms(&self.grid, &self.geo, self.valid);
+        let g = &self.geo;
+        self.open_block = mapping::open_blocks(
+            &self.grid,
+            self.valid,
+            &g.cell_open,
+            [&g.face_open[0], &g.face_open[1], &g.face_open[2]],
+        );
         if let Some(fr) = self.scene.friction {
             // The wall normal stress per τp: K + (1 − K) cos²β, β between the
             // wall normal and gravity (see [`friction`]).
@@ -393,7 +410,7 @@ impl Simulation {
     }
 
     pub fn mapper(&self) -> Mapper<'_> {
-        mapper(&self.grid, &self.geo, self.valid)
+        mapper(&self.grid, &self.geo, self.valid, &self.open_block)
     }
 
     /// Total solids mass of the parcels present [kg].
@@ -425,7 +442,7 @@ impl Simulation {
         // stress (and friction, which needs the stress) only.
         let faces = self.fluid.is_some() || self.scene.stress.is_some();
         {
-            let m = mapper(&self.grid, &self.geo, self.valid);
+            let m = mapper(&self.grid, &self.geo, self.valid, &self.open_block);
             let p = &self.parcels;
             // The output slices: a fixed array (no allocation in the step) for
             // up to 15 species, a vector beyond.
@@ -801,7 +818,7 @@ impl Simulation {
         let g = self.scene.gravity;
         let hind = self.scene.drag.hindrance;
         {
-            let m = mapper(&self.grid, &self.geo, self.valid);
+            let m = mapper(&self.grid, &self.geo, self.valid, &self.open_block);
             let p = &self.parcels;
             let fl = self.fluid.as_ref();
             let rho_sp = &self.rho_species;
@@ -882,7 +899,7 @@ impl Simulation {
     /// parcels' positions of the step's mapping).
     fn face_means(&mut self, of_trial: bool) {
         {
-            let m = mapper(&self.grid, &self.geo, self.valid);
+            let m = mapper(&self.grid, &self.geo, self.valid, &self.open_block);
             let p = &self.parcels;
             let tr = &self.trial;
             let [v0, v1, v2] = &mut self.trial_vel;
@@ -950,7 +967,7 @@ impl Simulation {
         }
         let dt = self.dt;
         let stress = self.scene.stress;
-        let m = mapper(&self.grid, &self.geo, self.valid);
+        let m = mapper(&self.grid, &self.geo, self.valid, &self.open_block);
         let grid = &self.grid;
         let hmin = grid.min_spacing();
         let p = &self.parcels;
@@ -1131,7 +1148,7 @@ impl Simulation {
         let walls = self.scene.walls;
         let damp = self.scene.damping.is_some();
         {
-            let m = mapper(&self.grid, &self.geo, self.valid);
+            let m = mapper(&self.grid, &self.geo, self.valid, &self.open_block);
             let fl = self.fluid.as_ref();
             let geo = &self.geo;
             let (dpr, acc, fsc) = (&self.dprime, &self.accel, &self.fric_scale);
@@ -1220,7 +1237,7 @@ impl Simulation {
         self.face_means(false);
         // Σ np f² (into `mobility`, whose use is over) and Σ np f per cell.
         {
-            let m = mapper(&self.grid, &self.geo, self.valid);
+            let m = mapper(&self.grid, &self.geo, self.valid, &self.open_block);
             let p = &self.parcels;
             let (ubar, tp) = (&self.trial_vel, &self.theta_p);
             self.dep.run_multi(
@@ -1257,7 +1274,7 @@ impl Simulation {
                     0.0
                 };
             });
-        let m = mapper(&self.grid, &self.geo, self.valid);
+        let m = mapper(&self.grid, &self.geo, self.valid, &self.open_block);
         let (ubar, rate) = (&self.trial_vel, &self.damping_rate);
         let p = &mut self.parcels;
         p.vel
