@@ -24,6 +24,14 @@
 #    hopper to 0.9 s with LIGGGHTS' whole fill, compared by
 #    external/compare/specs/ci_hopper_sand.toml. Not run yet.
 #
+# Both sizes add the hopper with the same grains in every code:
+# cases/ci_hopper_coarse_sand.toml (the same bin with a 0.6–1.8 mm sand, so
+# that LIGGGHTS holds the very grains cpfd's and MPPICFoam's parcels stand
+# for, ≈ 54 000 of them, with no coarse-graining) to 0.55 s, every code with
+# the whole fill, compared by
+# external/compare/specs/ci_hopper_coarse_sand_crosscheck.toml (0.35–0.55 s).
+# LIGGGHTS takes ≈ 16 CPU-min of it.
+#
 # LIGGGHTS is not run on the settling case unless --liggghts-settling is
 # given: the viscous Davis liquid limits its time step to ≈ 3 µs, which is
 # 3·10⁷ DEM steps for the CI case's 100 s (about 80 CPU-min at the per-step
@@ -31,9 +39,9 @@
 #
 # Every code runs on one core (cpfd with RAYON_NUM_THREADS=1), under nice,
 # one after the other. A failed run is reported and the rest goes on. The
-# exit code is that of `cpfd-compare discharge` (non-zero when a spec check
-# fails), else that of `cpfd-compare fronts`, else 1 if a run failed; the
-# doc is written in every case.
+# exit code is that of the first `cpfd-compare discharge` that fails (a
+# spec check outside its tolerance), else that of `cpfd-compare fronts`,
+# else 1 if a run failed; the doc is written in every case.
 set -uo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 root="$(cd "$here/.." && pwd)"
@@ -81,6 +89,9 @@ case "$size" in
     *) echo "--size must be ci or full" >&2; exit 2 ;;
 esac
 hopper_case="cases/ci_hopper_sand.toml"
+grains_case="cases/ci_hopper_coarse_sand.toml"
+grains_end=0.55
+grains_spec="external/compare/specs/ci_hopper_coarse_sand_crosscheck.toml"
 
 mkdir -p "$out" "$docs"
 source "$here/external-common.sh"
@@ -131,7 +142,8 @@ run_cpfd() {
 
 s="$out/settling"
 h="$out/hopper"
-mkdir -p "$s" "$h"
+hg="$out/hopper-grains"
+mkdir -p "$s" "$h" "$hg"
 echo "== settling: $settle_case"
 rc=0; run_cpfd "$settle_case" "$s/cpfd" || rc=$?; note "cpfd settling" "$rc"
 rc=0; nice -n 10 "$here/run-mppic-settling.sh" "$root/$settle_case" "$s/mppic" --dt 0.01 "${settle_opts[@]}" || rc=$?
@@ -153,6 +165,14 @@ note "LIGGGHTS hopper" "$rc"
 rc=0; "$here/run-mppic-hopper.sh" "$root/$hopper_case" "$h/mppic" --end "$hopper_end" || rc=$?
 note "MPPICFoam hopper" "$rc"
 
+echo "== hopper, the same grains in every code: $grains_case to $grains_end s"
+rc=0; run_cpfd "$grains_case" "$hg/cpfd" "$grains_end" || rc=$?; note "cpfd hopper (same grains)" "$rc"
+[ "$rc" -ne 0 ] || "$B" discharge-series "$hg/cpfd" --case "$root/$grains_case"
+rc=0; "$here/run-liggghts-hopper.sh" "$root/$grains_case" "$hg/liggghts" --coarse-grain 1 --youngs 1e6 --end "$grains_end" || rc=$?
+note "LIGGGHTS hopper (same grains)" "$rc"
+rc=0; "$here/run-mppic-hopper.sh" "$root/$grains_case" "$hg/mppic" --end "$grains_end" || rc=$?
+note "MPPICFoam hopper (same grains)" "$rc"
+
 echo "== settling comparison (cpfd-compare fronts)"
 present=()
 for d in "${settle_runs[@]}"; do
@@ -163,16 +183,23 @@ fronts_rc=0
     | tee "$out/fronts.md" || fronts_rc=$?
 echo "cpfd-compare fronts: exit $fronts_rc"
 
-echo "== hopper comparison (cpfd-compare discharge, $hopper_spec)"
-hruns=()
-for l in cpfd liggghts mppic; do
-    if [ -f "$h/$l/monitors.csv" ] || [ -f "$h/$l/discharge.csv" ]; then hruns+=(--run "$l=$h/$l"); fi
-done
+# compare_hopper DIR SPEC NAME: `cpfd-compare discharge` of the runs in DIR
+# into OUTDIR/NAME.md (and .json, .err); prints and returns its exit code.
+compare_hopper() {
+    local dir="$1" spec="$2" name="$3" runs=() rc=0
+    for l in cpfd liggghts mppic; do
+        if [ -f "$dir/$l/monitors.csv" ] || [ -f "$dir/$l/discharge.csv" ]; then runs+=(--run "$l=$dir/$l"); fi
+    done
+    echo "== hopper comparison (cpfd-compare discharge, $spec)"
+    "$B" discharge --spec "$root/$spec" "${runs[@]}" --out "$out/$name.md" 2> "$out/$name.err" || rc=$?
+    cat "$out/$name.err" >&2
+    echo "cpfd-compare discharge ($name): exit $rc"
+    return "$rc"
+}
 discharge_rc=0
-"$B" discharge --spec "$root/$hopper_spec" "${hruns[@]}" --out "$out/discharge.md" 2> "$out/discharge.err" ||
-    discharge_rc=$?
-cat "$out/discharge.err" >&2
-echo "cpfd-compare discharge: exit $discharge_rc"
+compare_hopper "$h" "$hopper_spec" discharge || discharge_rc=$?
+grains_rc=0
+compare_hopper "$hg" "$grains_spec" discharge-grains || grains_rc=$?
 
 cat > "$out/crosscheck.json" <<JSON
 {
@@ -192,6 +219,10 @@ cat > "$out/crosscheck.json" <<JSON
   "liggghts_settling": $liggghts_settling,
   "fronts_exit_code": $fronts_rc,
   "discharge_exit_code": $discharge_rc,
+  "grains_case": "$grains_case",
+  "grains_end_s": $grains_end,
+  "grains_spec": "$grains_spec",
+  "grains_exit_code": $grains_rc,
   "failed_runs": [$(for f in "${failed[@]+"${failed[@]}"}"; do printf '"%s",' "$f"; done | sed 's/,$//')]
 }
 JSON
@@ -206,6 +237,10 @@ fi
 if [ "$discharge_rc" -ne 0 ]; then
     echo "crosscheck: the hopper comparison failed (exit $discharge_rc): see $out/discharge.md" >&2
     exit "$discharge_rc"
+fi
+if [ "$grains_rc" -ne 0 ]; then
+    echo "crosscheck: the same-grains hopper comparison failed (exit $grains_rc): see $out/discharge-grains.md" >&2
+    exit "$grains_rc"
 fi
 if [ "$fronts_rc" -ne 0 ]; then exit "$fronts_rc"; fi
 [ "${#failed[@]}" -eq 0 ] || exit 1

@@ -116,16 +116,28 @@ def settling_section(out, meta):
     return lines
 
 
-def hopper_section(out, meta):
-    lines = [f"## Hopper: `{meta['hopper_case']}` to {meta['hopper_end_s']} s", ""]
-    rep = load(out / "discharge.json")
+def hoppers(meta):
+    """The hopper setups of the run: (title, folder, report name, case, spec, exit code, png)."""
+    out = [(f"Hopper: `{meta['hopper_case']}` to {meta['hopper_end_s']} s", "hopper", "discharge",
+            meta["hopper_case"], meta["hopper_spec"], meta["discharge_exit_code"], "crosscheck_hopper.png")]
+    if "grains_case" in meta:
+        out.append((f"Hopper, the same grains in every code: `{meta['grains_case']}` to {meta['grains_end_s']} s",
+                    "hopper-grains", "discharge-grains", meta["grains_case"], meta["grains_spec"],
+                    meta["grains_exit_code"], "crosscheck_hopper_grains.png"))
+    return out
+
+
+def hopper_section(out, meta, setup):
+    title, _folder, name, _case, spec, exit_code, png = setup
+    lines = [f"## {title}", ""]
+    rep = load(out / f"{name}.json")
     if rep is None:
-        err = (out / "discharge.err").read_text() if (out / "discharge.err").is_file() else ""
+        err = (out / f"{name}.err").read_text() if (out / f"{name}.err").is_file() else ""
         return lines + ["No `discharge.json`: the hopper comparison did not run.", "", "```", err.strip(), "```", ""]
     cpfd = next((r for r in rep["runs"] if r["label"] == "cpfd"), None)
     lines += [
         f"Discharge rate = least-squares slope of the mass below the discharge plane over "
-        f"{rep['t_start']}–{rep['t_end']} s (`cpfd-compare discharge --spec {meta['hopper_spec']}`); Beverloo "
+        f"{rep['t_start']}–{rep['t_end']} s (`cpfd-compare discharge --spec {spec}`); Beverloo "
         "with the conical correction at each code's own particle diameter.",
         "",
         "| code | particles / parcels | d [µm] | rate [kg/s] | sub-window rates [kg/s] | spread | Beverloo [kg/s] | vs Beverloo | vs cpfd | wall [s] | CPU [s] | cores |",
@@ -154,15 +166,15 @@ def hopper_section(out, meta):
         )
     lines += [
         "",
-        f"`cpfd-compare discharge` exit code: {meta['discharge_exit_code']}.",
+        f"`cpfd-compare discharge` exit code: {exit_code}.",
         "",
-        "![discharged mass of every code and Beverloo](crosscheck_hopper.png)",
+        f"![discharged mass of every code and Beverloo]({png})",
         "",
         "The Beverloo lines start at the gate opening time with zero mass (not fitted to any run);",
         "the shaded band is the fit window.",
         "",
     ]
-    if meta["size"] == "ci":
+    if meta["size"] == "ci" and name == "discharge":
         lines += [
             "At CI size LIGGGHTS holds only cpfd's fill below 3 cm (its particle count above), so its",
             "bin is not filled as the others' are; the spec's header says why and what that costs.",
@@ -179,7 +191,7 @@ def differences(out):
         "[external/README.md](../external/README.md).",
         "",
     ]
-    for setup in ["settling", "hopper"]:
+    for setup in ["settling", "hopper", "hopper-grains"]:
         for label in ["mppic", "two-fluid", "liggghts"]:
             ex = load(out / setup / label / "export.json")
             if ex is None:
@@ -212,10 +224,11 @@ def main():
         lines.append(f"* **failed runs:** {', '.join(meta['failed_runs'])}")
     lines.append("")
     lines += settling_section(out, meta)
-    lines += hopper_section(out, meta)
+    for setup in hoppers(meta):
+        lines += hopper_section(out, meta, setup)
     lines += differences(out)
     lines += ["## The tables as the comparison printed them", ""]
-    for name in ["fronts.md", "discharge.md"]:
+    for name in ["fronts.md", "discharge.md", "discharge-grains.md"]:
         p = out / name
         if p.is_file():
             text = [ln for ln in p.read_text().splitlines() if not ln.startswith("wrote ")]

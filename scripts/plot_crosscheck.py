@@ -7,7 +7,9 @@
   `cpfd-compare discharge-series`: the mass below the discharge plane by the
   rule all codes share), with Beverloo's rate (OUTDIR/discharge.json, at each
   code's own diameter) drawn as a line starting at the gate opening time of
-  the case (a solid's `remove_at`) with zero mass, and the fit window shaded.
+  the case (a solid's `remove_at`) with zero mass, and the fit window shaded;
+  DOCDIR/crosscheck_hopper_grains.png the same for the same-grains hopper
+  (OUTDIR/hopper-grains/, OUTDIR/discharge-grains.json), when it ran.
 * DOCDIR/crosscheck_settling.png: the interface heights against time of
   every settling run and of the MLB/Kynch theory, as `cpfd-compare fronts
   --series` wrote them (OUTDIR/fronts-series.csv): the heights come from the
@@ -59,12 +61,12 @@ def read_csv(path):
         return list(csv.DictReader(f))
 
 
-def hopper(out, docs, meta):
-    rep = json.loads((out / "discharge.json").read_text()) if (out / "discharge.json").is_file() else None
+def hopper(out, docs, folder, name, case, png):
+    rep = json.loads((out / f"{name}.json").read_text()) if (out / f"{name}.json").is_file() else None
     fig, ax = plt.subplots(figsize=(7, 4.5))
     t_end = 0.0
     for label in ["cpfd", "liggghts", "mppic"]:
-        f = out / "hopper" / label / "discharge.csv"
+        f = out / folder / label / "discharge.csv"
         if not f.is_file():
             continue
         rows = read_csv(f)
@@ -72,7 +74,7 @@ def hopper(out, docs, meta):
         m = [1e3 * float(r["discharged_mass_kg"]) for r in rows]
         t_end = max(t_end, t[-1])
         ax.plot(t, m, color=COLOURS[label], label=NAMES[label])
-    t_gate = gate_time(Path(meta["root"]) / meta["hopper_case"])
+    t_gate = gate_time(case)
     if rep is not None:
         ax.axvspan(rep["t_start"], rep["t_end"], color="0.9", zorder=0, label="fit window")
         # One Beverloo line per diameter (cpfd and MPPICFoam share theirs).
@@ -92,12 +94,12 @@ def hopper(out, docs, meta):
     ax.axvline(t_gate, color="0.5", lw=0.8)
     ax.set_xlabel("time [s]")
     ax.set_ylabel("discharged mass [g]")
-    ax.set_title(f"{meta['hopper_case']}: mass below the discharge plane")
+    ax.set_title(f"{case.relative_to(case.parent.parent)}: mass below the discharge plane")
     ax.set_xlim(max(0.0, t_gate - 0.1), max(t_end, t_gate + 0.1))
     ax.set_ylim(bottom=0.0)
     ax.legend(fontsize=7, loc="upper left")
     fig.tight_layout()
-    fig.savefig(docs / "crosscheck_hopper.png", dpi=120)
+    fig.savefig(docs / png, dpi=120)
     plt.close(fig)
 
 
@@ -132,7 +134,11 @@ def main():
     meta = json.loads((out / "crosscheck.json").read_text())
     meta.setdefault("root", str(Path(__file__).resolve().parent.parent))
     docs.mkdir(parents=True, exist_ok=True)
-    hopper(out, docs, meta)
+    root = Path(meta["root"])
+    hopper(out, docs, "hopper", "discharge", root / meta["hopper_case"], "crosscheck_hopper.png")
+    if "grains_case" in meta:
+        hopper(out, docs, "hopper-grains", "discharge-grains", root / meta["grains_case"],
+               "crosscheck_hopper_grains.png")
     settling(out, docs, meta)
 
 

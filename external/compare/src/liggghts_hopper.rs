@@ -370,9 +370,13 @@ pub fn export(scene: &Scene, out: &Path, opt: &Options) -> Result<ExportMeta> {
     }
     let notes = vec![
         format!(
-            "DEM with coarse-grained particles: the case's sand ({} kg/m³, its size distribution by number) with every \
-             diameter × {cg} ({} – {} m), {} particles carrying the fill mass {:.5} kg (cpfd's initial parcels{}); the \
-             real grains would number {:.3e}",
+            "{}: the case's sand ({} kg/m³, its size distribution by number) with every diameter × {cg} ({} – {} m), \
+             {} particles carrying the fill mass {:.5} kg (cpfd's initial parcels{}); {}",
+            if cg == 1.0 {
+                "DEM of the case's own grains (no coarse-graining)"
+            } else {
+                "DEM with coarse-grained particles"
+            },
             num(sp.density),
             num(dmin),
             num(dmax),
@@ -382,7 +386,11 @@ pub fn export(scene: &Scene, out: &Path, opt: &Options) -> Result<ExportMeta> {
                 Some(t) => format!(" below z = {} m; the case's whole fill is {:.5} kg", num(t), hm.fill_mass),
                 None => String::new(),
             },
-            grains.len() as f64 * cg.powi(3)
+            if cg == 1.0 {
+                "the same grains as cpfd's parcels stand for".to_string()
+            } else {
+                format!("the real grains would number {:.3e}", grains.len() as f64 * cg.powi(3))
+            }
         ),
         format!(
             "fill: random sequential insertion at a loose fraction {insert_fraction:.3} into the open bin from z = {} to {} m \
