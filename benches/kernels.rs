@@ -165,6 +165,7 @@ fn packing(c: &mut Criterion) {
         beta: 3.0,
         theta_cp: 0.6,
         epsilon: 1e-7,
+        one_sided: false,
     };
     // 1/(ρp (1 + Δt Dp)): glass in water, Δt 1 ms, Dp ≈ 40 1/s.
     let mob = vec![1.0 / (2500.0 * 1.04); g.ncells()];

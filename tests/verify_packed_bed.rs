@@ -97,8 +97,21 @@ fn packed_bed_stays_put_and_stress_carries_buoyant_weight() {
 /// and the top outlet at 0 Pa.
 #[test]
 fn sand_bed_in_air_comes_to_rest_and_the_air_is_hydrostatic() {
+    sand_bed_in_air(false);
+}
+
+/// The same bed and checks with the opt-in one-sided stress force
+/// (`[stress] one_sided`): a rule that frees grains from the stress while
+/// they leave packed sand must not free the grains of a bed at rest.
+#[test]
+fn sand_bed_in_air_comes_to_rest_with_the_one_sided_stress() {
+    sand_bed_in_air(true);
+}
+
+fn sand_bed_in_air(one_sided: bool) {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/ci_sand_bed_air.toml");
-    let (scene, _) = cpfd::case::load_case(&path).unwrap();
+    let (mut scene, _) = cpfd::case::load_case(&path).unwrap();
+    scene.stress.as_mut().unwrap().one_sided = one_sided;
     let mut sim = Simulation::new(&scene).unwrap();
     let mass0 = sim.solids_mass();
     run_until(&mut sim, 0.5, |_| {});

@@ -275,6 +275,8 @@ pub struct RawStress {
     pub beta: f64,
     pub theta_cp: f64,
     pub epsilon: f64,
+    #[serde(default)]
+    pub one_sided: bool,
 }
 
 #[derive(Debug, Deserialize)]

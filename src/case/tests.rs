@@ -466,7 +466,8 @@ fn stress_section() {
             ps: 10.0,
             beta: 3.0,
             theta_cp: 0.6,
-            epsilon: 1e-7
+            epsilon: 1e-7,
+            one_sided: false
         }
     );
     for key in ["ps", "beta", "theta_cp", "epsilon"] {

@@ -392,6 +392,7 @@ pub fn build_scene(src: &Source, raw: RawCase) -> R<Scene> {
                 beta: c.pos_f(&sp.k("beta"), s.beta)?,
                 theta_cp: c.in_open(&sp.k("theta_cp"), s.theta_cp, 0.0, 1.0, "")?,
                 epsilon: c.in_open(&sp.k("epsilon"), s.epsilon, 0.0, 1.0, "")?,
+                one_sided: s.one_sided,
             })
         }
     };

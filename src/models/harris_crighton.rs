@@ -69,6 +69,7 @@ pub(crate) mod tests {
             beta: 3.0,
             theta_cp: 0.6,
             epsilon: 1e-7,
+            one_sided: false,
         }
     }
 

@@ -989,6 +989,16 @@ impl Simulation {
             for (a, st) in sts.iter().enumerate() {
                 s[a] = -st.gather(&sg[a]) / rho_p;
             }
+            if stress.one_sided {
+                // Not pushed along its motion by packed sand it is leaving
+                // (see `StressSpec::one_sided`); over-packing is relieved.
+                let tr = trial[i];
+                let along = tr[0] * s[0] + tr[1] * s[1] + tr[2] * s[2];
+                let s2 = s[0] * s[0] + s[1] * s[1] + s[2] * s[2];
+                if along > s2 * dt && m.interpolate(Lattice::Cell, theta_p, x) < stress.theta_cp {
+                    s = [0.0; 3];
+                }
+            }
             let mut acc = [0.0; 3];
             let mut sh = [0.0; 3];
             if let Some(sa) = shear {

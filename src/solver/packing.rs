@@ -540,6 +540,7 @@ mod tests {
             beta: 3.0,
             theta_cp: 0.6,
             epsilon: 1e-7,
+            one_sided: false,
         }
     }
 
