@@ -220,7 +220,7 @@ fn hopper_gate_holds_then_sand_flows_and_no_parcel_enters_a_wall() {
 }
 
 #[test]
-#[ignore = "KNOWN FAILURE (issue 4), measured at this commit (docs/validation/hopper.md): the air before opening is hydrostatic, and the discharge is steady (windows 0.0621, 0.0592, 0.0607 kg/s over 0.40–0.64 s, spread 3.2 %) but too fast, 0.0602 kg/s against Beverloo × cone 0.0338 kg/s (+78 %); ≈ 20 min"]
+#[ignore = "KNOWN FAILURE (issue 4, docs/validation/hopper.md): the air before opening is hydrostatic, and the discharge is steady (2026-12-13: windows 0.0621, 0.0592, 0.0607 kg/s over 0.40–0.64 s, spread 3.2 %) but too fast against Beverloo × cone 0.0338 kg/s: 0.0602 kg/s (+78 %) then, 0.0617–0.0632 kg/s (+82 to +87 %) on 2026-12-17; ≈ 20 min"]
 fn hopper_discharges_at_a_constant_beverloo_rate_with_hydrostatic_air_before() {
     let (scene, _, header, rows, _) = run_hopper(None, "full");
     let col = |name: &str| {

@@ -45,9 +45,6 @@ pub struct Mapper<'a> {
     pub valid: FaceValidity,
     pub cell_open: &'a [f64],
     pub face_open: [&'a [f64]; 3],
-    /// Open fraction 1 on every node of the face lattices 0–2 and the cells
-    /// (index 3), from [`unit_open`]; [`Mapper::new`] fills it in.
-    pub unit_open: [bool; 4],
     /// Per cell, from [`open_blocks`]: every node that a stencil of a point
     /// in the cell can reach, on every lattice, has open fraction 1, so the
     /// stencil skips the open fractions and the renormalisation there (the
@@ -68,6 +65,18 @@ fn floor_frac(s: f64) -> (i64, f64) {
     (i, s - i as f64)
 }
 
+/// The nodes a 1-D stencil may use along an axis of `n` cells: `0..=n − 1`
+/// for cell centres and on periodic axes (wrapped), else the face unknowns,
+/// from 1 (0 when face 0 is an unknown) to n − 1 (n when face n is one).
+#[inline(always)]
+fn valid_range(n: i64, centred: bool, periodic: bool, ends: [bool; 2]) -> (i64, i64) {
+    if centred || periodic {
+        (0, n - 1)
+    } else {
+        (if ends[0] { 0 } else { 1 }, if ends[1] { n } else { n - 1 })
+    }
+}
+
 /// 1-D nodes and weights along one axis.
 #[inline(always)]
 fn axis_weights(
@@ -81,31 +90,18 @@ fn axis_weights(
     let mut idx = [i0, i0 + 1];
     let mut w = [1.0 - f, f];
     let n = n as i64;
-    // Both nodes inside the lattice's valid range (most parcels): the wrap,
-    // the clamp and the fold below would leave them as they are.
-    let (lo, hi) = if centred || periodic {
-        (0, n - 1)
-    } else {
-        (if ends[0] { 0 } else { 1 }, if ends[1] { n } else { n - 1 })
-    };
+    let (lo, hi) = valid_range(n, centred, periodic, ends);
+    // Both nodes inside the valid range (most parcels): the wrap, the clamp
+    // and the fold below would leave them as they are.
     if i0 >= lo && i0 < hi {
         return ([i0 as usize, (i0 + 1) as usize], w);
     }
-    if centred {
-        for q in 0..2 {
-            if periodic {
-                idx[q] = idx[q].rem_euclid(n);
-            } else {
-                idx[q] = idx[q].clamp(0, n - 1);
-            }
-        }
-    } else if periodic {
+    if periodic {
         for q in 0..2 {
             idx[q] = idx[q].rem_euclid(n);
         }
     } else {
-        let lo = if ends[0] { 0 } else { 1 };
-        let hi = if ends[1] { n } else { n - 1 };
+        // No unknown on a face lattice one cell across between walls.
         if lo > hi {
             return ([0, 0], [0.0, 0.0]);
         }
@@ -134,9 +130,8 @@ struct Axes {
 }
 
 impl<'a> Mapper<'a> {
-    /// The mapper of a grid and its open fractions; notes which lattices
-    /// are open everywhere (no solid), where the stencil skips the open
-    /// fractions and the renormalisation.
+    /// The mapper of a grid and its open fractions, renormalising every
+    /// stencil (no [`Mapper::open_block`] flags; the solver sets them).
     pub fn new(
         grid: &'a Grid,
         valid: FaceValidity,
@@ -148,7 +143,6 @@ impl<'a> Mapper<'a> {
             valid,
             cell_open,
             face_open,
-            unit_open: unit_open(cell_open, face_open),
             open_block: &[],
             inv_h: grid.h.map(|h| 1.0 / h),
         }
@@ -226,10 +220,7 @@ impl<'a> Mapper<'a> {
         // A face lattice without unknowns (one cell across between walls):
         // every weight is zero, as the general case would find.
         if L < 3 && ax.face[L % 3].1 == [0.0, 0.0] {
-            return Stencil {
-                idx: [0; 8],
-                w: [0.0; 8],
-            };
+            return Stencil::EMPTY;
         }
         let mut ax_idx = [[0usize; 2]; 3];
         let mut ax_w = [[0.0f64; 2]; 3];
@@ -247,10 +238,7 @@ impl<'a> Mapper<'a> {
         } else {
             self.face_open[L]
         };
-        let mut st = Stencil {
-            idx: [0; 8],
-            w: [0.0; 8],
-        };
+        let mut st = Stencil::EMPTY;
         // (w_x w_y) w_z, the product in the order of the general case.
         let mut wxy = [0.0; 4];
         let mut ixy = [0usize; 4];
@@ -261,10 +249,10 @@ impl<'a> Mapper<'a> {
         }
         let plane = dims[0] * dims[1];
         let mut sum = 0.0;
-        if self.unit_open[L] || self.open_block.get(ax.cell).copied().unwrap_or(false) {
-            // Open everywhere: the weights are a product of 1-D pairs that
-            // each sum to 1 (folded ones too), so Σ w = 1 to round-off and
-            // no renormalisation is needed.
+        if self.open_block.get(ax.cell).copied().unwrap_or(false) {
+            // Every reachable node open: the weights are a product of 1-D
+            // pairs that each sum to 1 (folded ones too), so Σ w = 1 to
+            // round-off and no renormalisation is needed.
             for q in 0..8 {
                 st.w[q] = wxy[q & 3] * ax_w[2][q >> 2];
                 st.idx[q] = ixy[q & 3] + plane * ax_idx[2][q >> 2];
@@ -313,17 +301,6 @@ impl Stencil {
     }
 }
 
-/// Which lattices (faces of axis 0–2, cells) have open fraction 1 everywhere.
-pub fn unit_open(cell_open: &[f64], face_open: [&[f64]; 3]) -> [bool; 4] {
-    let all = |v: &[f64]| v.iter().all(|&o| o == 1.0);
-    [
-        all(face_open[0]),
-        all(face_open[1]),
-        all(face_open[2]),
-        all(cell_open),
-    ]
-}
-
 /// Per cell of `grid`: whether every node a stencil of a point in the cell
 /// can reach has open fraction 1 — the cells within one of it on the cell
 /// lattice, and on the faces of axis `a` the cell's own two faces along `a`
@@ -337,11 +314,13 @@ pub fn open_blocks(
     face_open: [&[f64]; 3],
 ) -> Vec<bool> {
     let n = grid.n;
-    // The nodes along axis `b` for cell index `i`: centred (i − 1 ..= i + 1)
-    // or, on the faces normal to `b`, i and i + 1 (valid ones only).
+    // The nodes along axis `b` for cell index `i`: centred (i − 1 ..= i + 1,
+    // clamped as `axis_weights` clamps) or, on the faces normal to `b`, i and
+    // i + 1 (the valid ones only).
     let along = |b: usize, i: usize, faces: bool| -> ([usize; 3], usize) {
         let nb = n[b] as i64;
         let i = i as i64;
+        let (lo, hi) = valid_range(nb, !faces, grid.periodic[b], valid.ends[b]);
         let mut out = [0usize; 3];
         let mut k = 0;
         let cand: &[i64] = if faces {
@@ -353,14 +332,12 @@ pub fn open_blocks(
             let c = if grid.periodic[b] {
                 c.rem_euclid(nb)
             } else if faces {
-                let lo = if valid.ends[b][0] { 0 } else { 1 };
-                let hi = if valid.ends[b][1] { nb } else { nb - 1 };
                 if c < lo || c > hi {
                     continue;
                 }
                 c
             } else {
-                c.clamp(0, nb - 1)
+                c.clamp(lo, hi)
             };
             out[k] = c as usize;
             k += 1;
@@ -438,25 +415,6 @@ impl Deposit {
             segs,
             bufs: (0..CHUNKS).map(|_| vec![0.0; offset]).collect(),
         }
-    }
-
-    /// Deposits parcels `0..n` on lattice 0: `values(p, &stencil(p), &mut [f64; NQ])`
-    /// gives each quantity's value for parcel `p` (or returns false to skip it),
-    /// spread with the stencil it is given. Results go to `out[q]` (each of
-    /// length `len`), overwritten; the number of quantities is `out.len()`,
-    /// at most the `nq` the buffers were made for.
-    pub fn run<S, F>(&mut self, n: usize, stencil: S, values: F, out: &mut [&mut [f64]])
-    where
-        S: Fn(usize) -> Stencil + Sync,
-        F: Fn(usize, &Stencil, &mut [f64]) -> bool + Sync,
-    {
-        self.run_multi(
-            n,
-            [0],
-            |p| [stencil(p)],
-            |p, _, st, v| values(p, st, v),
-            [out],
-        );
     }
 
     /// Deposits parcels `0..n` on the `K` lattices `lat` in one pass:
@@ -745,14 +703,15 @@ mod tests {
             .collect();
         let mut dep = Deposit::new(g.ncells(), 1);
         let mut out = vec![0.0; g.ncells()];
-        dep.run(
+        dep.run_multi(
             pos.len(),
-            |p| m.stencil(Lattice::Cell, pos[p]),
-            |p, _, v| {
+            [0],
+            |p| [m.stencil(Lattice::Cell, pos[p])],
+            |p, _, _, v| {
                 v[0] = 1.0 + p as f64;
                 true
             },
-            &mut [&mut out],
+            [&mut [&mut out]],
         );
         let total: f64 = out.iter().sum();
         approx::assert_relative_eq!(total, (1..=101).sum::<usize>() as f64, max_relative = 1e-13);

@@ -128,9 +128,6 @@ fn mapper<'a>(
         valid,
         cell_open: &geo.cell_open,
         face_open: [&geo.face_open[0], &geo.face_open[1], &geo.face_open[2]],
-        // The shortcut for lattices open everywhere is taken per cell, by
-        // `open_block` (empty: renormalise everywhere).
-        unit_open: [false; 4],
         open_block,
         inv_h: grid.h.map(|h| 1.0 / h),
     }
@@ -854,14 +851,7 @@ impl Simulation {
             if stress {
                 // The face means of the trial velocities in the same pass
                 // (with the weights of θpf: the parcels have not moved).
-                let states: [_; CHUNKS] = {
-                    let mut d = split_chunks(&mut self.dprime, n).into_iter();
-                    let mut a = split_chunks(&mut self.accel, n).into_iter();
-                    let mut t = split_chunks(&mut self.trial, n).into_iter();
-                    std::array::from_fn(|_| {
-                        (d.next().unwrap(), a.next().unwrap(), t.next().unwrap())
-                    })
-                };
+                let states = chunk_states(&mut self.dprime, &mut self.accel, &mut self.trial, n);
                 let [v0, v1, v2] = &mut self.trial_vel;
                 self.dep.run_prepared(
                     n,
@@ -894,22 +884,20 @@ impl Simulation {
         self.timers.forces += t0.elapsed().as_secs_f64();
     }
 
-    /// Face means (into `trial_vel`) of the parcels' trial velocities
-    /// (`of_trial`) or of their velocities, with the weights of θpf (the
-    /// parcels' positions of the step's mapping).
-    fn face_means(&mut self, of_trial: bool) {
+    /// Face means (into `trial_vel`) of the parcels' velocities, with the
+    /// weights of θpf (the parcels' positions of the step's mapping). The
+    /// trial velocities' face means are deposited in `parcel_trial`'s pass.
+    fn face_means_of_velocity(&mut self) {
         {
             let m = mapper(&self.grid, &self.geo, self.valid, &self.open_block);
             let p = &self.parcels;
-            let tr = &self.trial;
             let [v0, v1, v2] = &mut self.trial_vel;
-            deposit_on_faces(
-                &mut self.dep,
-                &m,
-                &p.pos,
-                |i, a, v| {
-                    let u = if of_trial { tr[i][a] } else { p.vel[i][a] };
-                    v[0] = p.solids_volume(i) * u;
+            self.dep.run_multi(
+                p.len(),
+                [0, 1, 2],
+                |i| m.face_stencils(p.pos[i]),
+                |i, a, _, v| {
+                    v[0] = p.solids_volume(i) * p.vel[i][a];
                     true
                 },
                 [
@@ -1043,12 +1031,7 @@ impl Simulation {
                 fs[l] = ff;
             }
         };
-        let states: [_; CHUNKS] = {
-            let mut d = split_chunks(&mut self.dprime, n).into_iter();
-            let mut a = split_chunks(&mut self.accel, n).into_iter();
-            let mut f = split_chunks(&mut self.fric_scale, n).into_iter();
-            std::array::from_fn(|_| (d.next().unwrap(), a.next().unwrap(), f.next().unwrap()))
-        };
+        let states = chunk_states(&mut self.dprime, &mut self.accel, &mut self.fric_scale, n);
         if let Some(fl) = self.fluid.as_mut() {
             // The fluid's implicit-drag sums on the three face lattices, in
             // the same pass over the parcels and with the same stencils.
@@ -1244,7 +1227,7 @@ impl Simulation {
             return;
         };
         let dt = self.dt;
-        self.face_means(false);
+        self.face_means_of_velocity();
         // Σ np f² (into `mobility`, whose use is over) and Σ np f per cell.
         {
             let m = mapper(&self.grid, &self.geo, self.valid, &self.open_block);
@@ -1562,25 +1545,22 @@ struct FrictionInput<'a> {
 /// The cell lattice's number in [`Simulation::dep`] (after the face lattices 0–2).
 const DEP_CELL: usize = 3;
 
-/// Deposits every parcel on the three face lattices in one pass (`dep` made
-/// with those lattices, numbered 0–2): `values(p, a, v)` gives parcel `p`'s
-/// quantities on the faces of axis `a`; `out[a]` receives them.
-fn deposit_on_faces<F>(
-    dep: &mut Deposit,
-    m: &Mapper,
-    pos: &[Vec3],
-    values: F,
-    out: [&mut [&mut [f64]]; 3],
-) where
-    F: Fn(usize, usize, &mut [f64]) -> bool + Sync,
-{
-    dep.run_multi(
-        pos.len(),
-        [0, 1, 2],
-        |i| m.face_stencils(pos[i]),
-        |i, a, _, v| values(i, a, v),
-        out,
+/// Three per-parcel arrays split at the deposition chunks of `n` parcels:
+/// the per-chunk states of [`Deposit::run_prepared`] (an empty array, an
+/// unused output, gives empty slices).
+type ChunkState<'a, A, B, C> = (&'a mut [A], &'a mut [B], &'a mut [C]);
+fn chunk_states<'a, A, B, C>(
+    a: &'a mut [A],
+    b: &'a mut [B],
+    c: &'a mut [C],
+    n: usize,
+) -> [ChunkState<'a, A, B, C>; CHUNKS] {
+    let (mut a, mut b, mut c) = (
+        split_chunks(a, n).into_iter(),
+        split_chunks(b, n).into_iter(),
+        split_chunks(c, n).into_iter(),
     );
+    std::array::from_fn(|_| (a.next().unwrap(), b.next().unwrap(), c.next().unwrap()))
 }
 
 /// Friction (method.md E13, [`friction`]) of the parcel at `x` with velocity
