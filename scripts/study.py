@@ -11,7 +11,11 @@ ladder of resolutions, each a derived case file written to OUT/cases/:
   h²/(4 ν Σ 1/h²) = 20.7 ms at 2.5 mm, which then sets it), 10 ms, 2.5 ms;
 
 plus the three presets of `cpfd check` (src/presets.rs) where not already on
-the ladder. Each run's error is that of the fitted interface speeds against
+the ladder; and the CI hopper (cases/ci_hopper_sand.toml, to 0.55 s) over
+three grid spacings (3.33, 2.5, 2 mm), four parcel counts (2, 4, 8, 16 per
+cell; three seeds at 8) and three time-step limits (0.5, 0.25, 0.125 ms),
+its error being that of the discharge rate fitted over 0.35–0.55 s against
+Beverloo's correlation and against the finest grid's run. Each run's error is that of the fitted interface speeds against
 the polydisperse settling theory of the same case
 (`examples/settling_theory --compare`: MLB + Kynch, the `interfaces`
 monitor's rule on both sides, docs/validation/sedimentation.md); its cost is
@@ -46,6 +50,273 @@ PRESETS = [
     ("engineering", 40, (64, 27), 0.05),
     ("converged", 80, (125, 64), 0.05),
 ]
+
+
+HOPPER_CASE = Path("cases/ci_hopper_sand.toml")
+# (cells across the 4 cm box, parcels per cell, max_dt [s], seed); 12 × 36
+# cells is 3.33 mm, 16 × 48 (the case) 2.5 mm, 20 × 60 2 mm.
+HOPPER_BASE = {"nx": 16, "ppc": 8, "max_dt": 5e-4, "seed": 1}
+HOPPER_GRIDS = [12, 16, 20]
+HOPPER_PPCS = [2, 4, 8, 16]
+HOPPER_SEEDS = [1, 2, 3]
+HOPPER_DTS = [5e-4, 2.5e-4, 1.25e-4]
+HOPPER_END = 0.55
+# The fit window: 50 ms after the gate opens at 0.3 s to the end; three
+# sub-windows of 0.1 s for the steadiness.
+HOPPER_FIT = (0.35, 0.55)
+HOPPER_WINDOWS = [(0.35, 0.45), (0.40, 0.50), (0.45, 0.55)]
+
+
+def beverloo():
+    """Beverloo's rate with Rose & Tanaka's conical correction for the CI
+    hopper (ci_hopper_sand.toml's header and docs/validation/hopper.md): C
+    0.58, k 1.5, bulk density 0.64 × 2760 kg/m³, the sieve curve's
+    volume-mean diameter 364.9 µm, orifice 1 cm, cone half-angle 30°,
+    φd 45°: W = C ρb √g (D0 − k d)^2.5 (tan θ tan φd)^−0.35."""
+    rho_b = 0.64 * 2760.0
+    corr = (math.tan(math.radians(30.0)) * math.tan(math.radians(45.0))) ** -0.35
+    return 0.58 * rho_b * math.sqrt(9.81) * (0.01 - 1.5 * 364.9e-6) ** 2.5 * corr
+
+
+def hopper_derive(text, nx, ppc, max_dt, seed):
+    """The hopper case text with the ladder's keys replaced."""
+    nz = 3 * nx
+    subs = [
+        (r"^cells = \[16, 16, 48\].*$", f"cells = [{nx}, {nx}, {nz}]"),
+        (r'^max_dt = "0.5 ms"$', f"max_dt = {max_dt}"),
+        (r"^seed = 1$", f"seed = {seed}"),
+        (r'^end = "1.3 s"$', f"end = {HOPPER_END}"),
+        (r'^interval = "0.1 s"$', 'interval = "0.1 s"\nvtu = false\nhdf5 = false'),
+    ]
+    for pat, rep in subs:
+        text, n = re.subn(pat, rep, text, flags=re.M)
+        if n != 1:
+            sys.exit(f"study: `{pat}` found {n} times in {HOPPER_CASE}: adapt scripts/study.py")
+    text, n = re.subn(r"^parcels_per_cell = 8$", f"parcels_per_cell = {ppc}", text, flags=re.M)
+    if n != 4:
+        sys.exit(f"study: {n} `parcels_per_cell` lines in {HOPPER_CASE}, expected 4: adapt scripts/study.py")
+    return text
+
+
+def fit_rate(t, m, a, b):
+    """Least-squares slope of the hopper's mass over [a, b], as a discharge rate [kg/s]."""
+    pts = [(x, y) for x, y in zip(t, m) if a - 1e-9 <= x <= b + 1e-9]
+    n = len(pts)
+    mx = sum(x for x, _ in pts) / n
+    my = sum(y for _, y in pts) / n
+    sxx = sum((x - mx) ** 2 for x, _ in pts)
+    sxy = sum((x - mx) * (y - my) for x, y in pts)
+    return -sxy / sxx
+
+
+def hopper_name(nx, ppc, max_dt, seed):
+    return f"hopper_nx{nx}_ppc{ppc}_dt{max_dt * 1e3:g}ms_seed{seed}"
+
+
+def run_hopper_point(cpfd, out, text, nx, ppc, max_dt, seed):
+    name = hopper_name(nx, ppc, max_dt, seed)
+    case = out / "cases" / f"{name}.toml"
+    case.write_text(hopper_derive(text, nx, ppc, max_dt, seed))
+    rundir = out / "runs" / name
+    result = out / "runs" / f"{name}.json"
+    if result.is_file():
+        return json.loads(result.read_text())
+    t0 = time.time()
+    tv = subprocess.run(
+        ["/usr/bin/time", "-v", cpfd, "run", case, "--out", rundir, "--force", "--quiet"],
+        capture_output=True,
+        text=True,
+    )
+    if tv.returncode != 0:
+        sys.exit(f"study: {name} failed:\n{tv.stderr}")
+    rss = int(re.search(r"Maximum resident set size \(kbytes\): (\d+)", tv.stderr).group(1))
+    summ = json.loads((rundir / "summary.json").read_text())
+    rows = (rundir / "monitors.csv").read_text().splitlines()
+    head = [h.split(" ")[0] for h in rows[0].split(",")]
+    it, im = head.index("time"), head.index("in_hopper")
+    data = [r.split(",") for r in rows[1:]]
+    t = [float(r[it]) for r in data]
+    m = [float(r[im]) for r in data]
+    rate = fit_rate(t, m, *HOPPER_FIT)
+    windows = [fit_rate(t, m, a, b) for a, b in HOPPER_WINDOWS]
+    r = {
+        "name": name,
+        "nx": nx,
+        "h_mm": 40.0 / nx,
+        "ppc": ppc,
+        "max_dt": max_dt,
+        "seed": seed,
+        "rate": rate,
+        "windows": windows,
+        "spread": (max(windows) - min(windows)) / rate,
+        "err_beverloo": 100.0 * (rate / beverloo() - 1.0),
+        "wall": summ["wall_time"],
+        "wall_process": time.time() - t0,
+        "steps": summ["steps"],
+        "parcel_steps": summ["parcel_steps"],
+        "parcels": summ["parcels_present"],
+        "dt_max": summ["dt_max"],
+        "dt_min": summ["dt_min"],
+        "rss_mib": rss / 1024.0,
+    }
+    result.write_text(json.dumps(r, indent=1))
+    print(
+        f"study: {name}: {rate:.4f} kg/s ({r['err_beverloo']:+.1f} % of Beverloo), "
+        f"{r['wall']:.1f} s wall, {r['parcel_steps']:.3e} parcel-steps, {r['rss_mib']:.1f} MiB",
+        flush=True,
+    )
+    return r
+
+
+HOPPER_HEADER = (
+    "| h (cells across the box) | parcels per cell | `max_dt` (Δt taken, smallest–largest) | seed "
+    "| rate [kg/s] | vs Beverloo | vs finest grid | window spread | wall [s] | parcel-steps | steps "
+    "| peak RSS [MiB] |\n"
+    "|---|---|---|---|---|---|---|---|---|---|---|---|"
+)
+
+
+def hopper_row(r, ref):
+    return (
+        f"| {r['h_mm']:.3g} mm ({r['nx']}) | {r['ppc']} | {r['max_dt'] * 1e3:g} ms "
+        f"({r['dt_min'] * 1e3:.3g}–{r['dt_max'] * 1e3:.3g} ms) | {r['seed']} | {r['rate']:.4f} "
+        f"| {r['err_beverloo']:+.1f} % | {100.0 * (r['rate'] / ref - 1.0):+.1f} % "
+        f"| {100.0 * r['spread']:.1f} % | {r['wall']:.1f} | {r['parcel_steps']:.3e} | {r['steps']} "
+        f"| {r['rss_mib']:.1f} |"
+    )
+
+
+def hopper_section(w, cpfd, out, docs):
+    """Runs the hopper ladders and writes their section; returns the runs."""
+    text = HOPPER_CASE.read_text()
+    pts = {}
+
+    def point(nx=HOPPER_BASE["nx"], ppc=HOPPER_BASE["ppc"], max_dt=HOPPER_BASE["max_dt"], seed=HOPPER_BASE["seed"]):
+        key = (nx, ppc, max_dt, seed)
+        if key not in pts:
+            pts[key] = run_hopper_point(cpfd, out, text, nx, ppc, max_dt, seed)
+        return pts[key]
+
+    grids = [point(nx=nx) for nx in HOPPER_GRIDS]
+    parcels = [point(ppc=ppc) for ppc in HOPPER_PPCS]
+    seeds = [point(seed=s) for s in HOPPER_SEEDS]
+    dts = [point(max_dt=dt) for dt in HOPPER_DTS]
+    allp = list(pts.values())
+    ref = grids[-1]["rate"]
+    bev = beverloo()
+
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4.2))
+    for label, sel, mk in [
+        ("grid ladder", grids, "s"),
+        ("parcel ladder", parcels, "o"),
+        ("seeds (base point)", seeds, "x"),
+        ("Δt ladder", dts, "^"),
+    ]:
+        ax.scatter([r["wall"] for r in sel], [abs(r["err_beverloo"]) for r in sel], marker=mk, label=label, alpha=0.7)
+        bx.scatter(
+            [r["wall"] for r in sel], [abs(100.0 * (r["rate"] / ref - 1.0)) + 0.1 for r in sel], marker=mk, label=label, alpha=0.7
+        )
+    ax.set_ylabel("|rate − Beverloo| / Beverloo [%]")
+    bx.set_ylabel("|rate − finest grid's| / finest grid's [%] (+0.1)")
+    for a, title in [(ax, "against Beverloo"), (bx, "against the 2 mm grid")]:
+        a.set_xscale("log")
+        a.set_yscale("log")
+        a.set_xlabel("wall time [s] (one thread)")
+        a.set_title(f"ci_hopper_sand: {title}")
+        a.grid(True, which="both", alpha=0.3)
+        a.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(docs / "accuracy-vs-cost-hopper.png", dpi=120)
+
+    sd = stats([r["rate"] for r in seeds])
+    w("## The hopper")
+    w("")
+    w(
+        f"**Case**: [`cases/ci_hopper_sand.toml`](../cases/ci_hopper_sand.toml) — sand in air "
+        "discharging through a 1 cm orifice of a 30° cone (docs/validation/hopper.md), run to "
+        f"{HOPPER_END} s (the gate opens at 0.3 s), field output off. **Rate**: the least-squares "
+        f"slope of the `in_hopper` monitor (the solids mass above the orifice) over "
+        f"{HOPPER_FIT[0]}–{HOPPER_FIT[1]} s, as `cpfd-compare discharge` fits it (the window of the "
+        "cross-check specs); *window spread* is the range of the rates fitted over "
+        + ", ".join(f"{a}–{b}" for a, b in HOPPER_WINDOWS)
+        + " s relative to it. **References**: Beverloo's correlation with Rose & Tanaka's "
+        f"conical correction, {bev:.4f} kg/s (C 0.58, k 1.5, the case's volume-mean diameter "
+        "364.9 µm and bulk density 0.64 × 2760 kg/m³), and the run on the finest grid (2 mm), "
+        f"{ref:.4f} kg/s. Ladders from the case (2.5 mm, 8 parcels per cell, `max_dt` 0.5 ms, "
+        "seed 1), one knob at a time; the seed changes the fill's parcel positions and sizes."
+    )
+    w("")
+    w("### Grid spacing")
+    w("")
+    w(HOPPER_HEADER)
+    for r in grids:
+        w(hopper_row(r, ref))
+    w("")
+    e = [abs(r["rate"] - bev) for r in grids]
+    p = [order(grids[i]["rate"] - ref, grids[i + 1]["rate"] - ref, grids[i]["h_mm"] / grids[i + 1]["h_mm"]) for i in range(1)]
+    toward = e[0] > e[1] > e[2]
+    w(
+        ("The rate converges toward Beverloo's" if toward else "The rate does not converge toward Beverloo's")
+        + ": its distance from Beverloo's rate is "
+        + ", ".join(f"{x:.4f}" for x in e)
+        + " kg/s from the coarsest to the finest grid"
+        + (
+            "."
+            if toward
+            else " (hopper.md, *Grid spacing, stress scale and grain size*, measures why: the "
+            "particle stress drops to the orifice's value over one cell, and a finer grid "
+            "sharpens that drop)."
+        )
+        + " Against the finest run the observed order between 3.33 and 2.5 mm is "
+        f"{p[0]:.2f} (nan where the difference changes sign; with three grids the finest run "
+        "is itself the reference, so this order says how fast the rate settles, not that it "
+        "settles on the right value)."
+    )
+    w("")
+    w("### Parcel count and seeds")
+    w("")
+    w(HOPPER_HEADER)
+    for r in parcels + [r for r in seeds if r is not parcels[2]]:
+        w(hopper_row(r, ref))
+    w("")
+    w(
+        f"Over three seeds at the base point the rate is {sd[0]:.4f} ± {sd[1]:.4f} kg/s "
+        f"({100.0 * sd[1] / sd[0]:.1f} % standard deviation): a difference between two single runs "
+        "below about twice that is statistical. The rate against the parcel count: "
+        + ", ".join(f"{r['ppc']} per cell {r['rate']:.4f}" for r in parcels)
+        + " kg/s."
+    )
+    w("")
+    w("### Time step")
+    w("")
+    w(HOPPER_HEADER)
+    for r in dts:
+        w(hopper_row(r, ref))
+    w("")
+    dmax = max(abs(r["rate"] / dts[0]["rate"] - 1.0) for r in dts)
+    w(
+        f"Lowering `max_dt` from 0.5 to 0.125 ms changes the rate by at most {100.0 * dmax:.1f} % "
+        f"(compare the seed scatter, {100.0 * sd[1] / sd[0]:.1f} %) at "
+        f"{dts[-1]['wall'] / dts[0]['wall']:.1f}× the cost."
+    )
+    w("")
+    w("![Hopper: error against wall time, against Beverloo and against the finest grid](accuracy-vs-cost-hopper.png)")
+    w("")
+    w(
+        "For a hopper the recommendation differs from the settling column's: the *engineering* "
+        f"grid (4 cells across the orifice) gives {parcels[2]['err_beverloo']:+.0f} % of Beverloo "
+        "here, an error of the model (hopper.md) that "
+        + (
+            "neither a finer grid nor more parcels nor a smaller Δt reduces (the tables above). "
+            "Until that is fixed a hopper rate from cpfd is an upper bound, and the cheapest "
+            "setting that reproduces the finest run's rate within the seed scatter is the one "
+            "to use."
+            if not toward
+            else "a finer grid reduces (the table above): use the finest grid the budget allows."
+        )
+    )
+    w("")
+    return allp
 
 
 def derive(text, nz, ppc, max_dt, seed):
@@ -250,8 +521,8 @@ def main():
     w("")
     w(
         "Generated by `scripts/study.sh` (this file, `accuracy-vs-cost.png` and "
-        f"`runs/study/results.json`) from runs of the current code; the last run took "
-        f"{total / 60:.1f} min of wall time on this 2-core machine shared with other work "
+        "`runs/study/results.json`) from runs of the current code; the last run took "
+        "@TOTAL@ min of wall time on this 2-core machine shared with other work "
         "(wall times are indicative to ±30 %)."
     )
     w("")
@@ -415,8 +686,12 @@ def main():
         "limits."
     )
     w("")
-    (docs / "accuracy-vs-cost.md").write_text("\n".join(lines) + "\n")
-    print(f"study: {len(allp)} runs in {total / 60:.1f} min; wrote {docs / 'accuracy-vs-cost.md'}")
+    hop = hopper_section(w, cpfd, out, docs)
+    total += sum(r["wall_process"] for r in hop)
+    (out / "results.json").write_text(json.dumps(allp + hop, indent=1))
+    doc = "\n".join(lines).replace("@TOTAL@", f"{total / 60:.1f}")
+    (docs / "accuracy-vs-cost.md").write_text(doc + "\n")
+    print(f"study: {len(allp) + len(hop)} runs in {total / 60:.1f} min; wrote {docs / 'accuracy-vs-cost.md'}")
 
 
 if __name__ == "__main__":
