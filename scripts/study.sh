@@ -1,10 +1,14 @@
 #!/usr/bin/env bash
 # The accuracy-against-cost study (issue 7): runs cases/ci_settling_davis.toml
 # over ladders of grid spacing, parcel count (three seeds each) and time step,
-# compares each run's interface speeds with the polydisperse settling theory
-# and writes docs/accuracy-vs-cost.md and docs/accuracy-vs-cost.png (see
-# scripts/study.py). About 15–25 min on one core; finished runs are kept in
-# OUTDIR and reused (delete it to rerun them).
+# compares each run's interface speeds with the polydisperse settling theory;
+# then cases/ci_hopper_sand.toml (to 0.55 s) over three grid spacings, four
+# parcel counts (three seeds at the case's) and three time steps, its
+# discharge rate against Beverloo's and against the finest grid's; and
+# writes docs/accuracy-vs-cost.md, docs/accuracy-vs-cost.png and
+# docs/accuracy-vs-cost-hopper.png (see scripts/study.py). About 1–1.5 h on
+# one core (the hopper ≈ 45–60 min of it); finished runs are kept in OUTDIR
+# and reused (delete it to rerun them).
 #   scripts/study.sh [OUTDIR]      (default runs/study)
 set -euo pipefail
 cd "$(dirname "$0")/.."
