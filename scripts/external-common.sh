@@ -68,3 +68,16 @@ run_setup() {
     bin="$(compare_bin)"
     command -v "$program" >/dev/null || { echo "$program not installed: run scripts/install-external.sh" >&2; exit 2; }
 }
+
+# subset_mesh DIR: the hopper exports' mesh (MPPICFoam, twoPhaseEulerFoam):
+# blockMesh, then subsetMesh of the exporter's cellSet `fluid` (the cells
+# outside the case's solids; exposed faces -> patch `walls`). blockMesh
+# clears constant/polyMesh, so the set comes from system/cellSet.fluid.
+subset_mesh() {
+    (cd "$1" &&
+        blockMesh > log.blockMesh 2>&1 &&
+        mkdir -p constant/polyMesh/sets &&
+        cp system/cellSet.fluid constant/polyMesh/sets/fluid &&
+        subsetMesh fluid -patch walls -overwrite > log.subsetMesh 2>&1) ||
+        { echo "mesh of $1 failed, see its log.blockMesh / log.subsetMesh" >&2; exit 1; }
+}

@@ -19,16 +19,8 @@ case_file="$(realpath "$case_file")"
 source "$root/scripts/openfoam-env.sh"
 rm -rf "$out"
 "$bin" export --code mppic "$case_file" "$out" "${export_args[@]}"
-mesh() {
-    (cd "$1" &&
-        blockMesh > log.blockMesh 2>&1 &&
-        mkdir -p constant/polyMesh/sets &&
-        cp system/cellSet.fluid constant/polyMesh/sets/fluid &&
-        subsetMesh fluid -patch walls -overwrite > log.subsetMesh 2>&1) ||
-        { echo "mesh of $1 failed, see its log.blockMesh / log.subsetMesh" >&2; exit 1; }
-}
-mesh "$out/stage1"
-mesh "$out/stage2"
+subset_mesh "$out/stage1"
+subset_mesh "$out/stage2"
 cp -r "$out/stage1/0.orig" "$out/stage1/0"
 rc=0
 cd "$out/stage1"

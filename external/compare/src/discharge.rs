@@ -10,7 +10,9 @@
 //!   current one (`discharge.txt`, written by the exported input every few
 //!   ms; particles that left the box below count as discharged);
 //! * MPPICFoam: the same, from the parcels (nParticle · ρ · πd³/6) above
-//!   the plane in each lagrangian time folder.
+//!   the plane in each lagrangian time folder;
+//! * twoPhaseEulerFoam: the same, from ρp Σ α V over the cells above the
+//!   plane in each time folder (the plane is a cell face there).
 //!
 //! **The rate** is the least-squares slope of M(t) over the samples in the
 //! spec's window `[t_start, t_end]`; the same window is also cut into
@@ -31,7 +33,7 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Series {
     pub label: String,
-    /// "cpfd", "liggghts" or "mppic".
+    /// "cpfd", "liggghts", "mppic" or "two-fluid".
     pub code: String,
     pub dir: PathBuf,
     pub t: Vec<f64>,
@@ -255,11 +257,21 @@ fn read_liggghts(dir: &Path, hm: &HopperMeta, meta: &ExportMeta, label: &str) ->
     })
 }
 
-fn read_mppic(dir: &Path, hm: &HopperMeta, meta: &ExportMeta, label: &str) -> Result<Series> {
-    let (t, m) = crate::mppic_hopper::mass_above(dir, hm.plane)?;
+/// The series of a code whose reader gives the mass above the plane at
+/// each output time: discharged = the first sample's mass minus the current.
+#[allow(clippy::too_many_arguments)]
+fn from_mass_above(
+    dir: &Path,
+    hm: &HopperMeta,
+    label: &str,
+    code: &str,
+    particles: Option<usize>,
+    t: Vec<f64>,
+    m: Vec<f64>,
+) -> Result<Series> {
     if t.is_empty() {
         return Err(Error::Other(format!(
-            "{}: no lagrangian time folders",
+            "{}: no time folders with the solids",
             dir.display()
         )));
     }
@@ -267,17 +279,29 @@ fn read_mppic(dir: &Path, hm: &HopperMeta, meta: &ExportMeta, label: &str) -> Re
     let (wall, cpu, cores) = run_json(dir);
     Ok(Series {
         label: label.into(),
-        code: "mppic".into(),
+        code: code.into(),
         dir: dir.into(),
         t,
         mass_out: m.into_iter().map(|x| m0 - x).collect(),
         diameter: hm.mean_diameter * hm.coarse_grain,
         density: hm.density,
-        particles: Some(meta.parcels),
+        particles,
         wall_s: wall,
         cpu_s: cpu,
         cores,
     })
+}
+
+fn read_mppic(dir: &Path, hm: &HopperMeta, meta: &ExportMeta, label: &str) -> Result<Series> {
+    let (t, m) = crate::mppic_hopper::mass_above(dir, hm.plane)?;
+    from_mass_above(dir, hm, label, "mppic", Some(meta.parcels), t, m)
+}
+
+/// twoPhaseEulerFoam: ρp ∫ α dV over the cells above the plane
+/// ([`crate::twofluid_hopper::mass_above`]); no particles to count.
+fn read_twofluid(dir: &Path, hm: &HopperMeta, label: &str) -> Result<Series> {
+    let (t, m) = crate::twofluid_hopper::mass_above(dir)?;
+    from_mass_above(dir, hm, label, "two-fluid", None, t, m)
 }
 
 /// Reads a run folder: an exported and run LIGGGHTS or MPPICFoam folder
@@ -298,6 +322,7 @@ pub fn read_run(dir: &Path, hm: &HopperMeta, label: &str) -> Result<Series> {
         match meta.code.as_str() {
             "liggghts" => read_liggghts(dir, &own, &meta, label),
             "mppic" => read_mppic(dir, &own, &meta, label),
+            "two-fluid" => read_twofluid(dir, &own, label),
             c => Err(Error::Other(format!(
                 "{}: no hopper discharge reader for code `{c}`",
                 dir.display()
@@ -307,7 +332,7 @@ pub fn read_run(dir: &Path, hm: &HopperMeta, label: &str) -> Result<Series> {
         read_cpfd(dir, hm, label)
     } else {
         Err(Error::Other(format!(
-            "{}: neither export.json (LIGGGHTS, MPPICFoam) nor monitors.csv (cpfd)",
+            "{}: neither export.json (LIGGGHTS, MPPICFoam, two-fluid) nor monitors.csv (cpfd)",
             dir.display()
         )))
     }

@@ -20,5 +20,6 @@ pub mod mppic_hopper;
 pub mod profiles;
 pub mod scene_util;
 pub mod twofluid;
+pub mod twofluid_hopper;
 
 pub use error::{Error, Result};

@@ -3,6 +3,7 @@
 use clap::{Parser, Subcommand, ValueEnum};
 use compare::{
     discharge, fronts, hopper, liggghts, liggghts_hopper, mppic, mppic_hopper, profiles, twofluid,
+    twofluid_hopper,
 };
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -11,7 +12,7 @@ use std::process::ExitCode;
 #[command(
     name = "cpfd-compare",
     version,
-    about = "Cross-code checks for cpfd (MPPICFoam, LIGGGHTS)"
+    about = "Cross-code checks for cpfd (MPPICFoam, LIGGGHTS, multiphaseEulerFoam, twoPhaseEulerFoam)"
 )]
 struct Cli {
     #[command(subcommand)]
@@ -24,7 +25,8 @@ enum Code {
     Mppic,
     /// LIGGGHTS 3.8 DEM with the liquid as external forces.
     Liggghts,
-    /// OpenFOAM v1912 multiphaseEulerFoam (liquid + one phase per species).
+    /// OpenFOAM v1912 multiphaseEulerFoam (liquid + one phase per species);
+    /// for a hopper case twoPhaseEulerFoam (sand + air, kinetic theory).
     TwoFluid,
 }
 
@@ -83,6 +85,12 @@ enum Cmd {
         /// Hopper: simulate only cpfd's fill below this height [m].
         #[arg(long)]
         fill_top: Option<f64>,
+        /// Two-fluid hopper: Courant number limit of the adaptive Δt (default 0.5).
+        #[arg(long)]
+        max_co: Option<f64>,
+        /// Two-fluid hopper: the kinetic theory's alphaMax (default the case's θcp).
+        #[arg(long)]
+        alpha_max: Option<f64>,
     },
     /// Convert a run folder's output into profiles.csv
     /// (time_s, z_m, species, volume_fraction).
@@ -98,6 +106,14 @@ enum Cmd {
     /// Hopper, MPPICFoam: after stage 1 ran, write stage 2's initial parcels
     /// (stage 1's last ones, in the stage-2 mesh) and fields.
     MppicContinue {
+        /// The cpfd case file the folder was exported from.
+        case: PathBuf,
+        /// The exported folder (has stage1/, stage2/).
+        outdir: PathBuf,
+    },
+    /// Hopper, twoPhaseEulerFoam: after stage 1 ran, write stage 2's start
+    /// fields (stage 1's last ones mapped onto the stage-2 mesh).
+    TwoFluidContinue {
         /// The cpfd case file the folder was exported from.
         case: PathBuf,
         /// The exported folder (has stage1/, stage2/).
@@ -163,6 +179,8 @@ fn run(cli: Cli) -> Result<(), String> {
             youngs,
             coarse_grain,
             fill_top,
+            max_co,
+            alpha_max,
         } => {
             let (scene, _) = cpfd::case::load_case(&case).map_err(|e| e.to_string())?;
             let case_file = case.display().to_string();
@@ -227,6 +245,18 @@ fn run(cli: Cli) -> Result<(), String> {
                     }
                     liggghts::export(&scene, &outdir, &o)
                 }
+                Code::TwoFluid if !scene.solids.is_empty() => twofluid_hopper::export(
+                    &scene,
+                    &outdir,
+                    &twofluid_hopper::Options {
+                        dt,
+                        end,
+                        write_interval,
+                        max_co,
+                        alpha_max,
+                        case_file,
+                    },
+                ),
                 Code::TwoFluid => twofluid::export(
                     &scene,
                     &outdir,
@@ -281,6 +311,15 @@ fn run(cli: Cli) -> Result<(), String> {
             let (scene, _) = cpfd::case::load_case(&case).map_err(|e| e.to_string())?;
             let n = mppic_hopper::continue_stage2(&scene, &outdir).map_err(|e| e.to_string())?;
             println!("stage 2 of {}: {n} parcels from stage 1", outdir.display());
+            Ok(())
+        }
+        Cmd::TwoFluidContinue { case, outdir } => {
+            let (scene, _) = cpfd::case::load_case(&case).map_err(|e| e.to_string())?;
+            let m = twofluid_hopper::continue_stage2(&scene, &outdir).map_err(|e| e.to_string())?;
+            println!(
+                "stage 2 of {}: {m:.5} kg of solids from stage 1",
+                outdir.display()
+            );
             Ok(())
         }
         Cmd::DischargeSeries { rundir, case } => {

@@ -66,7 +66,7 @@ pub fn subset_index(keep: &[bool]) -> Vec<Option<usize>> {
         .collect()
 }
 
-fn block_cell(grid: &Grid, x: [f64; 3]) -> usize {
+pub(crate) fn block_cell(grid: &Grid, x: [f64; 3]) -> usize {
     let mut ijk = [0usize; 3];
     for a in 0..3 {
         let f = ((x[a] - grid.origin[a]) / grid.h[a]).floor();
@@ -75,7 +75,7 @@ fn block_cell(grid: &Grid, x: [f64; 3]) -> usize {
     grid.cell(ijk[0], ijk[1], ijk[2])
 }
 
-fn cell_set(keep: &[bool]) -> String {
+pub(crate) fn cell_set(keep: &[bool]) -> String {
     let loc = "constant/polyMesh/sets";
     header("cellSet", loc, "fluid")
         + &list_body(
@@ -87,14 +87,14 @@ fn cell_set(keep: &[bool]) -> String {
 }
 
 /// blockMeshDict with the (empty) wall patch the exposed faces go to.
-fn block_mesh_dict(scene: &Scene) -> String {
+pub(crate) fn block_mesh_dict(scene: &Scene) -> String {
     mppic::block_mesh_dict(scene).replace(
         ");\n\nmergePatchPairs",
         &format!("    {WALL_PATCH}\n    {{\n        type wall;\n        faces ( );\n    }}\n);\n\nmergePatchPairs"),
     )
 }
 
-fn add_patch(field: String, entry: &str) -> String {
+pub(crate) fn add_patch(field: String, entry: &str) -> String {
     let body = field
         .trim_end()
         .strip_suffix('}')
@@ -289,80 +289,174 @@ fn write_stage(
     Ok(())
 }
 
+/// cpfd's initial parcels that lie in the kept cells of a staircase mesh.
+pub(crate) struct KeptParcels {
+    pub cloud: Cloud,
+    /// Subset-mesh cell of each kept parcel.
+    pub cells: Vec<usize>,
+    /// Solids mass kept and left out [kg].
+    pub mass: f64,
+    pub dropped_mass: f64,
+    /// cpfd's initial parcels in all.
+    pub total: usize,
+}
+
+/// cpfd's own initial parcels, those in kept cells. Moving the others
+/// into the nearest kept cell over-fills those cells (θp up to 1.5 at the
+/// cone, which blows up MPPICFoam's packing model at the first step), so
+/// they are left out.
+pub(crate) fn kept_parcels(scene: &Scene, grid: &Grid, keep: &[bool]) -> KeptParcels {
+    let parcels = scene_util::initial_parcels(scene);
+    let idx = subset_index(keep);
+    let mut k = KeptParcels {
+        cloud: Cloud::default(),
+        cells: Vec::new(),
+        mass: 0.0,
+        dropped_mass: 0.0,
+        total: parcels.len(),
+    };
+    for p in 0..parcels.len() {
+        let x = parcels.pos[p];
+        let rho = scene.species[parcels.species[p] as usize].density;
+        let m = parcels.np[p] * rho * std::f64::consts::PI / 6.0 * parcels.diameter[p].powi(3);
+        let Some(c) = idx[block_cell(grid, x)] else {
+            k.dropped_mass += m;
+            continue;
+        };
+        k.mass += m;
+        k.cells.push(c);
+        k.cloud.pos.push(x);
+        k.cloud.vel.push(parcels.vel[p]);
+        k.cloud.d.push(parcels.diameter[p]);
+        k.cloud.rho.push(rho);
+        k.cloud.n.push(parcels.np[p]);
+        k.cloud.type_id.push(parcels.species[p] as f64);
+    }
+    k
+}
+
 /// Writes `out/stage1` and `out/stage2` (see the module notes), `hopper.json`
 /// and `export.json`.
-pub fn export(scene: &Scene, out: &Path, opt: &Options) -> Result<ExportMeta> {
-    let hm = hopper::hopper_meta(scene, CODE)?;
-    let fluid = scene.fluid.as_ref().ok_or_else(|| Error::Unsupported {
-        code: CODE,
-        what: "the case has no [fluid]; MPPICFoam needs a continuous phase".into(),
-    })?;
+/// The two meshes of a gate run (shared by the MPPICFoam and the
+/// two-fluid hopper exports): the case's grid and which block cells stay
+/// fluid with the gate closed (stage 1) and open (stage 2).
+pub struct GateMeshes {
+    pub grid: Grid,
+    pub keep1: Vec<bool>,
+    pub keep2: Vec<bool>,
+}
+
+impl GateMeshes {
+    pub fn new(scene: &Scene, gate_time: f64) -> GateMeshes {
+        let (grid, geo_closed) = Geometry::for_scene(scene);
+        let mut geo_open = geo_closed.clone();
+        geo_open.update(&grid, gate_time + 1e-9);
+        let keep1 = fluid_cells(&grid, &geo_closed);
+        let keep2 = fluid_cells(&grid, &geo_open);
+        GateMeshes { grid, keep1, keep2 }
+    }
+    /// Cells of the stage-1 and stage-2 meshes.
+    pub fn cells(&self) -> (usize, usize) {
+        let n = |k: &[bool]| k.iter().filter(|k| **k).count();
+        (n(&self.keep1), n(&self.keep2))
+    }
+    /// The export notes on the mesh, the two stages and the orifice.
+    pub fn notes(&self, hm: &HopperMeta, stage2_start: &str) -> Vec<String> {
+        let grid = &self.grid;
+        let (n1, n2) = self.cells();
+        let mut notes = vec![
+            format!(
+                "mesh: the case's {}×{}×{} box (blockMesh) with the cells whose centre is inside a solid removed \
+                 (subsetMesh of the cellSet `fluid`; a staircase of {} m cubes): {n1} cells with the gate closed, {n2} open; \
+                 exposed faces form the wall patch `{WALL_PATCH}`",
+                grid.n[0],
+                grid.n[1],
+                grid.n[2],
+                num(grid.h[0])
+            ),
+            format!(
+                "gate: a two-stage run; stage 1 (0 – {} s) with the gate cells removed (a staircase wall), stage 2 from the gate \
+                 time with them open, {stage2_start}",
+                num(hm.gate_time)
+            ),
+        ];
+        if let Some(layer) = tube_area(grid, &self.keep2, hm) {
+            notes.push(format!(
+                "the staircase orifice: {} open cells at the discharge plane, area {:.4e} m² (equivalent diameter {} m)",
+                layer.0,
+                layer.1,
+                num((4.0 * layer.1 / std::f64::consts::PI).sqrt())
+            ));
+        }
+        notes
+    }
+}
+
+/// The checks every gate-run export makes: no periodic sides, and an end
+/// time after the gate time.
+pub(crate) fn check_gate_run(
+    scene: &Scene,
+    hm: &HopperMeta,
+    end: f64,
+    code: &'static str,
+) -> Result<()> {
     for a in 0..3 {
         for s in 0..2 {
             if matches!(scene.boundaries[a][s], Boundary::Periodic) {
                 return Err(Error::Unsupported {
-                    code: CODE,
+                    code,
                     what: "periodic sides in a hopper".into(),
                 });
             }
         }
     }
-    let _ = fluid;
-    let dt = opt.dt.unwrap_or(scene.time.max_dt);
-    let end = opt.end.unwrap_or(scene.time.end);
     if hm.gate_time >= end {
         return Err(Error::Other(format!(
             "the end time {end} s is not after the gate time {} s",
             hm.gate_time
         )));
     }
+    Ok(())
+}
+
+pub fn export(scene: &Scene, out: &Path, opt: &Options) -> Result<ExportMeta> {
+    let hm = hopper::hopper_meta(scene, CODE)?;
+    let fluid = scene.fluid.as_ref().ok_or_else(|| Error::Unsupported {
+        code: CODE,
+        what: "the case has no [fluid]; MPPICFoam needs a continuous phase".into(),
+    })?;
+    let _ = fluid;
+    let dt = opt.dt.unwrap_or(scene.time.max_dt);
+    let end = opt.end.unwrap_or(scene.time.end);
+    check_gate_run(scene, &hm, end, CODE)?;
     let wi = opt.write_interval.unwrap_or(0.01);
-    let (grid, geo_closed) = Geometry::for_scene(scene);
-    let mut geo_open = geo_closed.clone();
-    geo_open.update(&grid, hm.gate_time + 1e-9);
-    let keep1 = fluid_cells(&grid, &geo_closed);
-    let keep2 = fluid_cells(&grid, &geo_open);
-    let n1 = keep1.iter().filter(|k| **k).count();
-    let n2 = keep2.iter().filter(|k| **k).count();
-    // Equivalent orifice: the open cells of the narrowest layer below the gate top.
-    let mut notes = vec![
-        format!(
-            "mesh: the case's {}×{}×{} box (blockMesh) with the cells whose centre is inside a solid removed \
-             (subsetMesh of the cellSet `fluid`; a staircase of {} m cubes): {n1} cells with the gate closed, {n2} open; \
-             exposed faces form the wall patch `{WALL_PATCH}`",
-            grid.n[0],
-            grid.n[1],
-            grid.n[2],
-            num(grid.h[0])
-        ),
-        format!(
-            "gate: a two-stage run; stage 1 (0 – {} s) with the gate cells removed (a staircase wall), stage 2 from the gate \
-             time with them open, restarted from stage 1's parcels (positions, velocities) and the air at rest",
-            num(hm.gate_time)
-        ),
+    let gm = GateMeshes::new(scene, hm.gate_time);
+    let (grid, keep1, keep2) = (&gm.grid, &gm.keep1, &gm.keep2);
+    let (_, n2) = gm.cells();
+    let mut notes = gm.notes(
+        &hm,
+        "restarted from stage 1's parcels (positions, velocities) and the air at rest",
+    );
+    notes.insert(
+        2,
         format!(
             "fixed time step {} s; walls `rebound` e {}, μ {}; cpfd's drag/packing differences as in the settling export",
             num(dt),
             num(scene.walls.normal_restitution),
             num(1.0 - scene.walls.tangential_restitution)
         ),
+    );
+    notes.insert(
+        3,
         "no wall friction model and no frictional stress (MPPICFoam has neither); cpfd's [friction] has no counterpart".into(),
-    ];
-    if let Some(layer) = tube_area(&grid, &keep2, &hm) {
-        notes.push(format!(
-            "the staircase orifice: {} open cells at the discharge plane, area {:.4e} m² (equivalent diameter {} m)",
-            layer.0,
-            layer.1,
-            num((4.0 * layer.1 / std::f64::consts::PI).sqrt())
-        ));
-    }
+    );
     let s1 = out.join("stage1");
     let s2 = out.join("stage2");
     let mut scratch = Vec::new();
     write_stage(
         scene,
         &s1,
-        &keep1,
+        keep1,
         0.0,
         hm.gate_time,
         dt,
@@ -373,7 +467,7 @@ pub fn export(scene: &Scene, out: &Path, opt: &Options) -> Result<ExportMeta> {
     write_stage(
         scene,
         &s2,
-        &keep2,
+        keep2,
         hm.gate_time,
         end,
         dt,
@@ -386,37 +480,17 @@ pub fn export(scene: &Scene, out: &Path, opt: &Options) -> Result<ExportMeta> {
     // into the nearest kept cell over-fills those cells (θp up to 1.5 at the
     // cone, which blows up MPPICFoam's packing model at the first step), so
     // they are left out.
-    let parcels = scene_util::initial_parcels(scene);
-    let idx1 = subset_index(&keep1);
-    let mut cloud = Cloud::default();
-    let mut cells = Vec::new();
-    let (mut dropped, mut dropped_mass, mut mass) = (0, 0.0, 0.0);
-    for p in 0..parcels.len() {
-        let x = parcels.pos[p];
-        let rho = scene.species[parcels.species[p] as usize].density;
-        let m = parcels.np[p] * rho * std::f64::consts::PI / 6.0 * parcels.diameter[p].powi(3);
-        let Some(c) = idx1[block_cell(&grid, x)] else {
-            dropped += 1;
-            dropped_mass += m;
-            continue;
-        };
-        mass += m;
-        cells.push(c);
-        cloud.pos.push(x);
-        cloud.vel.push(parcels.vel[p]);
-        cloud.d.push(parcels.diameter[p]);
-        cloud.rho.push(rho);
-        cloud.n.push(parcels.np[p]);
-        cloud.type_id.push(parcels.species[p] as f64);
-    }
-    write_cloud(&s1, "0.orig", &cloud, &cells)?;
+    let kept = kept_parcels(scene, grid, keep1);
+    let (cloud, cells, mass) = (&kept.cloud, &kept.cells, kept.mass);
+    write_cloud(&s1, "0.orig", cloud, cells)?;
     notes.push(format!(
-        "parcels: cpfd's initial parcels in the kept cells, {} of {}; the {dropped} in cells the staircase removed \
+        "parcels: cpfd's initial parcels in the kept cells, {} of {}; the {} in cells the staircase removed \
          ({:.5} kg of {:.5} kg) are left out (moved into the nearest kept cell they over-fill it to θp ≈ 1.5)",
         cloud.pos.len(),
-        parcels.len(),
-        dropped_mass,
-        mass + dropped_mass
+        kept.total,
+        kept.total - cloud.pos.len(),
+        kept.dropped_mass,
+        mass + kept.dropped_mass
     ));
     let mut hm = hm;
     hm.fill_mass = mass;
@@ -441,7 +515,7 @@ pub fn export(scene: &Scene, out: &Path, opt: &Options) -> Result<ExportMeta> {
 }
 
 /// Open cells and their area in the layer of the discharge plane.
-fn tube_area(grid: &Grid, keep: &[bool], hm: &HopperMeta) -> Option<(usize, f64)> {
+pub(crate) fn tube_area(grid: &Grid, keep: &[bool], hm: &HopperMeta) -> Option<(usize, f64)> {
     let k = ((hm.plane - grid.origin[2]) / grid.h[2]).floor();
     if k < 0.0 || k as usize >= grid.n[2] {
         return None;
@@ -472,14 +546,12 @@ pub fn continue_stage2(scene: &Scene, out: &Path) -> Result<usize> {
         )));
     }
     let cloud = read_cloud(last)?;
-    let (grid, geo_closed) = Geometry::for_scene(scene);
-    let mut geo_open = geo_closed;
-    geo_open.update(&grid, hm.gate_time + 1e-9);
-    let keep2 = fluid_cells(&grid, &geo_open);
-    let idx2 = subset_index(&keep2);
+    let gm = GateMeshes::new(scene, hm.gate_time);
+    let grid = &gm.grid;
+    let idx2 = subset_index(&gm.keep2);
     let mut cells = Vec::with_capacity(cloud.pos.len());
     for (p, x) in cloud.pos.iter().enumerate() {
-        let c = block_cell(&grid, *x);
+        let c = block_cell(grid, *x);
         cells.push(idx2[c].ok_or_else(|| {
             Error::Other(format!(
                 "stage-1 parcel {p} at {x:?} is in a cell that stage 2 removes"

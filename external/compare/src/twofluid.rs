@@ -325,29 +325,45 @@ pub fn export(scene: &Scene, out: &Path, opt: &Options) -> Result<ExportMeta> {
 
 /// The internal field of a volScalarField file (uniform or nonuniform).
 pub fn read_internal_field(path: &Path, ncells: usize) -> Result<Vec<f64>> {
+    Ok(read_internal(path, ncells, 1)?
+        .into_iter()
+        .map(|e| e[0])
+        .collect())
+}
+
+/// The internal field of a volScalarField (`width` 1) or volVectorField
+/// (`width` 3) file, uniform or nonuniform, one entry of `width` numbers
+/// per cell.
+pub fn read_internal(path: &Path, ncells: usize, width: usize) -> Result<Vec<Vec<f64>>> {
     let text = crate::error::read_file(path)?;
     let i = text
         .find("internalField")
         .ok_or_else(|| Error::parse(path, "no internalField"))?;
-    let rest = &text[i + "internalField".len()..];
-    let rest = rest.trim_start();
+    let rest = text[i + "internalField".len()..].trim_start();
     if let Some(r) = rest.strip_prefix("uniform") {
-        let v: f64 = r
-            .trim_start()
-            .split(|c: char| c == ';' || c.is_whitespace())
-            .next()
-            .unwrap_or("")
-            .parse()
-            .map_err(|_| Error::parse(path, "bad uniform value"))?;
-        return Ok(vec![v; ncells]);
+        let end = r.find(';').unwrap_or(r.len());
+        let v = foam::parse_list(&format!("1{{{}}}", &r[..end]), 1)
+            .map_err(|m| Error::parse(path, format!("bad uniform value: {m}")))?;
+        if v[0].len() != width {
+            return Err(Error::parse(
+                path,
+                format!("uniform value has {} numbers, expected {width}", v[0].len()),
+            ));
+        }
+        return Ok(vec![v[0].clone(); ncells]);
     }
+    let list = if width == 1 {
+        "List<scalar>"
+    } else {
+        "List<vector>"
+    };
     let r = rest
         .strip_prefix("nonuniform")
-        .and_then(|r| r.trim_start().strip_prefix("List<scalar>"))
+        .and_then(|r| r.trim_start().strip_prefix(list))
         .ok_or_else(|| {
             Error::parse(
                 path,
-                "internalField is neither uniform nor nonuniform List<scalar>",
+                format!("internalField is neither uniform nor nonuniform {list}"),
             )
         })?;
     let end = r.find(';').unwrap_or(r.len());
@@ -358,7 +374,13 @@ pub fn read_internal_field(path: &Path, ncells: usize) -> Result<Vec<f64>> {
             format!("{} values for {ncells} cells", v.len()),
         ));
     }
-    Ok(v.into_iter().map(|e| e[0]).collect())
+    if let Some(bad) = v.iter().position(|e| e.len() != width) {
+        return Err(Error::parse(
+            path,
+            format!("entry {bad} has {} numbers, expected {width}", v[bad].len()),
+        ));
+    }
+    Ok(v)
 }
 
 /// Profiles of every time folder: each slab's mean phase fraction (the
