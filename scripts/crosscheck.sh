@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The cross-code comparison of issue 6 in one command: cpfd, MPPICFoam,
 # multiphaseEulerFoam (and optionally LIGGGHTS) on the bimodal settling case,
-# cpfd, LIGGGHTS and MPPICFoam on the hopper; then `cpfd-compare fronts` and
+# cpfd, LIGGGHTS, MPPICFoam and twoPhaseEulerFoam on the hopper; then `cpfd-compare fronts` and
 # `cpfd-compare discharge`, both tables printed, and docs/crosscheck.md with
 # its plots written from this run:
 #
@@ -164,6 +164,8 @@ rc=0; "$here/run-liggghts-hopper.sh" "$root/$hopper_case" "$h/liggghts" "${liggg
 note "LIGGGHTS hopper" "$rc"
 rc=0; "$here/run-mppic-hopper.sh" "$root/$hopper_case" "$h/mppic" --end "$hopper_end" || rc=$?
 note "MPPICFoam hopper" "$rc"
+rc=0; "$here/run-twofluid-hopper.sh" "$root/$hopper_case" "$h/two-phase" --end "$hopper_end" || rc=$?
+note "twoPhaseEulerFoam hopper" "$rc"
 
 echo "== hopper, the same grains in every code: $grains_case to $grains_end s"
 rc=0; run_cpfd "$grains_case" "$hg/cpfd" "$grains_end" || rc=$?; note "cpfd hopper (same grains)" "$rc"
@@ -172,6 +174,8 @@ rc=0; "$here/run-liggghts-hopper.sh" "$root/$grains_case" "$hg/liggghts" --coars
 note "LIGGGHTS hopper (same grains)" "$rc"
 rc=0; "$here/run-mppic-hopper.sh" "$root/$grains_case" "$hg/mppic" --end "$grains_end" || rc=$?
 note "MPPICFoam hopper (same grains)" "$rc"
+rc=0; "$here/run-twofluid-hopper.sh" "$root/$grains_case" "$hg/two-phase" --end "$grains_end" || rc=$?
+note "twoPhaseEulerFoam hopper (same grains)" "$rc"
 
 echo "== settling comparison (cpfd-compare fronts)"
 present=()
@@ -187,7 +191,7 @@ echo "cpfd-compare fronts: exit $fronts_rc"
 # into OUTDIR/NAME.md (and .json, .err); prints and returns its exit code.
 compare_hopper() {
     local dir="$1" spec="$2" name="$3" runs=() rc=0
-    for l in cpfd liggghts mppic; do
+    for l in cpfd liggghts mppic two-phase; do
         if [ -f "$dir/$l/monitors.csv" ] || [ -f "$dir/$l/discharge.csv" ]; then runs+=(--run "$l=$dir/$l"); fi
     done
     echo "== hopper comparison (cpfd-compare discharge, $spec)"

@@ -20,6 +20,7 @@ NAMES = {
     "cpfd": "cpfd",
     "mppic": "MPPICFoam",
     "two-fluid": "multiphaseEulerFoam",
+    "two-phase": "twoPhaseEulerFoam",
     "liggghts": "LIGGGHTS",
 }
 SETTLING_TARGET = 0.10  # issue 6: interface speeds within 10 % of MPPICFoam's and multiphaseEulerFoam's
@@ -161,8 +162,9 @@ def hopper_section(out, meta, setup):
     ]
     for c in rep["checks"]:
         lines.append(
-            f"| {c['kind']} | {c['a']} | {c['b']} | {100 * c['difference']:+.1f} % | ±{100 * c['tolerance']:.0f} % | "
-            f"{'pass' if c['pass'] else '**FAIL**'} |"
+            f"| {c['kind']} | {c['a']} | {c['b']} | {100 * c['difference']:+.1f} % | "
+            + ("report only | — |" if c.get("report_only") else
+               f"±{100 * c['tolerance']:.0f} % | {'pass' if c['pass'] else '**FAIL**'} |")
         )
     lines += [
         "",
@@ -192,7 +194,7 @@ def differences(out):
         "",
     ]
     for setup in ["settling", "hopper", "hopper-grains"]:
-        for label in ["mppic", "two-fluid", "liggghts"]:
+        for label in ["mppic", "two-fluid", "two-phase", "liggghts"]:
             ex = load(out / setup / label / "export.json")
             if ex is None:
                 continue

@@ -31,12 +31,14 @@ COLOURS = {
     "cpfd": "tab:blue",
     "mppic": "tab:orange",
     "two-fluid": "tab:green",
+    "two-phase": "tab:purple",
     "liggghts": "tab:red",
 }
 NAMES = {
     "cpfd": "cpfd",
     "mppic": "MPPICFoam",
     "two-fluid": "multiphaseEulerFoam",
+    "two-phase": "twoPhaseEulerFoam",
     "liggghts": "LIGGGHTS",
     "theory": "theory (MLB/Kynch)",
 }
@@ -65,7 +67,7 @@ def hopper(out, docs, folder, name, case, png):
     rep = json.loads((out / f"{name}.json").read_text()) if (out / f"{name}.json").is_file() else None
     fig, ax = plt.subplots(figsize=(7, 4.5))
     t_end = 0.0
-    for label in ["cpfd", "liggghts", "mppic"]:
+    for label in ["cpfd", "liggghts", "mppic", "two-phase"]:
         f = out / folder / label / "discharge.csv"
         if not f.is_file():
             continue

@@ -33,7 +33,7 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Series {
     pub label: String,
-    /// "cpfd", "liggghts", "mppic" or "two-fluid".
+    /// "cpfd", "liggghts", "mppic" or "two-phase" (twoPhaseEulerFoam).
     pub code: String,
     pub dir: PathBuf,
     pub t: Vec<f64>,
@@ -301,7 +301,7 @@ fn read_mppic(dir: &Path, hm: &HopperMeta, meta: &ExportMeta, label: &str) -> Re
 /// ([`crate::twofluid_hopper::mass_above`]); no particles to count.
 fn read_twofluid(dir: &Path, hm: &HopperMeta, label: &str) -> Result<Series> {
     let (t, m) = crate::twofluid_hopper::mass_above(dir)?;
-    from_mass_above(dir, hm, label, "two-fluid", None, t, m)
+    from_mass_above(dir, hm, label, crate::twofluid_hopper::CODE, None, t, m)
 }
 
 /// Reads a run folder: an exported and run LIGGGHTS or MPPICFoam folder
@@ -322,7 +322,7 @@ pub fn read_run(dir: &Path, hm: &HopperMeta, label: &str) -> Result<Series> {
         match meta.code.as_str() {
             "liggghts" => read_liggghts(dir, &own, &meta, label),
             "mppic" => read_mppic(dir, &own, &meta, label),
-            "two-fluid" => read_twofluid(dir, &own, label),
+            "two-phase" => read_twofluid(dir, &own, label),
             c => Err(Error::Other(format!(
                 "{}: no hopper discharge reader for code `{c}`",
                 dir.display()
@@ -332,7 +332,7 @@ pub fn read_run(dir: &Path, hm: &HopperMeta, label: &str) -> Result<Series> {
         read_cpfd(dir, hm, label)
     } else {
         Err(Error::Other(format!(
-            "{}: neither export.json (LIGGGHTS, MPPICFoam, two-fluid) nor monitors.csv (cpfd)",
+            "{}: neither export.json (LIGGGHTS, MPPICFoam, twoPhaseEulerFoam) nor monitors.csv (cpfd)",
             dir.display()
         )))
     }
@@ -390,7 +390,12 @@ pub struct PairSpec {
     /// The run under test and the reference: |rate_a / rate_b − 1| ≤ tolerance.
     pub a: String,
     pub b: String,
+    /// Needed (> 0) unless `report_only`.
+    #[serde(default)]
     pub tolerance: f64,
+    /// The difference is tabled but not checked (no target for the pair).
+    #[serde(default)]
+    pub report_only: bool,
 }
 
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -408,7 +413,7 @@ impl Spec {
             return Err(Error::parse(path, "t_end must be after t_start"));
         }
         let bad = |t: f64| t.is_nan() || t <= 0.0;
-        if let Some(p) = s.pair.iter().find(|p| bad(p.tolerance)) {
+        if let Some(p) = s.pair.iter().find(|p| !p.report_only && bad(p.tolerance)) {
             return Err(Error::parse(
                 path,
                 format!("pair {}–{}: tolerance must be > 0", p.a, p.b),
@@ -460,6 +465,9 @@ pub struct Check {
     /// rate_a / rate_b − 1.
     pub difference: f64,
     pub tolerance: f64,
+    /// Tabled only: `pass` is then always true.
+    #[serde(default)]
+    pub report_only: bool,
     pub pass: bool,
 }
 
@@ -517,6 +525,11 @@ pub fn compare(spec: &Spec, case_name: &str, gravity: f64, runs: &[Series]) -> R
     };
     let mut checks = Vec::new();
     for p in &spec.pair {
+        // A report-only pair of runs not given is left out, not an error.
+        let given = |l: &str| rows.iter().any(|r| r.label == l);
+        if p.report_only && !(given(&p.a) && given(&p.b)) {
+            continue;
+        }
         let (a, b) = (find(&p.a)?, find(&p.b)?);
         let d = a.fit.rate / b.fit.rate - 1.0;
         checks.push(Check {
@@ -527,7 +540,8 @@ pub fn compare(spec: &Spec, case_name: &str, gravity: f64, runs: &[Series]) -> R
             rate_b: b.fit.rate,
             difference: d,
             tolerance: p.tolerance,
-            pass: d.abs() <= p.tolerance,
+            report_only: p.report_only,
+            pass: p.report_only || d.abs() <= p.tolerance,
         });
     }
     for th in &spec.theory {
@@ -540,6 +554,7 @@ pub fn compare(spec: &Spec, case_name: &str, gravity: f64, runs: &[Series]) -> R
             rate_b: a.beverloo,
             difference: a.vs_beverloo,
             tolerance: th.tolerance,
+            report_only: false,
             pass: a.vs_beverloo.abs() <= th.tolerance,
         });
     }
@@ -589,15 +604,25 @@ pub fn markdown(r: &Report) -> String {
     s.push_str("\n| check | a | b | rate a [kg/s] | rate b [kg/s] | a/b − 1 | tolerance | result |\n|---|---|---|---|---|---|---|---|\n");
     for c in &r.checks {
         s.push_str(&format!(
-            "| {} | {} | {} | {:.5} | {:.5} | {:+.1} % | ±{:.0} % | {} |\n",
+            "| {} | {} | {} | {:.5} | {:.5} | {:+.1} % | {} | {} |\n",
             c.kind,
             c.a,
             c.b,
             c.rate_a,
             c.rate_b,
             100.0 * c.difference,
-            100.0 * c.tolerance,
-            if c.pass { "pass" } else { "FAIL" }
+            if c.report_only {
+                "report only".to_string()
+            } else {
+                format!("±{:.0} %", 100.0 * c.tolerance)
+            },
+            if c.report_only {
+                "—"
+            } else if c.pass {
+                "pass"
+            } else {
+                "FAIL"
+            }
         ));
     }
     s

@@ -122,7 +122,7 @@ enum Cmd {
     /// Hopper: write RUNDIR/discharge.csv (time_s, discharged_mass_kg), the
     /// mass below the discharge plane by the rule every code shares.
     DischargeSeries {
-        /// A run folder: exported and run (LIGGGHTS, MPPICFoam) or cpfd's.
+        /// A run folder: exported and run (LIGGGHTS, MPPICFoam, twoPhaseEulerFoam) or cpfd's.
         rundir: PathBuf,
         /// The case file (needed for a cpfd run folder).
         #[arg(long)]
@@ -272,6 +272,7 @@ fn run(cli: Cli) -> Result<(), String> {
             let what = match meta.code.as_str() {
                 "mppic" => format!("{} parcels", meta.parcels),
                 "liggghts" => format!("{} particles", meta.parcels),
+                "two-phase" => "two-stage twoPhaseEulerFoam run (sand + air)".to_string(),
                 _ => "Eulerian phases".to_string(),
             };
             println!(

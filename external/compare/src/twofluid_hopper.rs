@@ -32,9 +32,9 @@ use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::path::Path;
 
-/// `export.json`'s code (as the settling two-fluid export; the discharge
-/// reader tells the hopper by its `hopper.json`).
-const CODE: &str = "two-fluid";
+/// `export.json`'s code: twoPhaseEulerFoam, not the settling export's
+/// multiphaseEulerFoam ("two-fluid"), so the reports name the solver right.
+pub const CODE: &str = "two-phase";
 pub const PARTICLES: &str = "particles";
 pub const AIR: &str = "air";
 /// Which cells of each stage lie above the discharge plane.

@@ -8,7 +8,7 @@
 
 use compare::discharge::{self, Series, Spec};
 use compare::hopper::{self, HopperMeta};
-use compare::{foam, liggghts_hopper, mppic_hopper};
+use compare::{foam, liggghts_hopper, mppic_hopper, twofluid_hopper};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -345,4 +345,123 @@ fn mppic_fixture_reads_the_mass_below_the_plane() {
     for (m, w) in s.mass_out.iter().zip(want) {
         assert!((m - w).abs() < 1e-12, "{:?}", s.mass_out);
     }
+}
+
+/// A report-only pair is tabled (pass, marked) and skipped when its run
+/// is not given; a checked pair still fails.
+#[test]
+fn report_only_pairs_never_fail() {
+    let dir = tempfile::tempdir().unwrap();
+    let spec = write_spec(
+        dir.path(),
+        "[[pair]]\na = \"cpfd\"\nb = \"two-phase\"\nreport_only = true\n",
+    );
+    let sp = Spec::read(&spec).unwrap();
+    let t: Vec<f64> = (0..=100).map(|i| i as f64 * 0.01).collect();
+    let mut a = series(
+        t.clone(),
+        t.iter().map(|&t| 0.06 * (t - 0.3f64).max(0.0)).collect(),
+    );
+    a.label = "cpfd".into();
+    let mut b = series(
+        t.clone(),
+        t.iter().map(|&t| 0.01 * (t - 0.3f64).max(0.0)).collect(),
+    );
+    b.label = "two-phase".into();
+    let rep = discharge::compare(&sp, "x", 9.81, &[a.clone(), b]).unwrap();
+    assert_eq!(rep.checks.len(), 1);
+    assert!(rep.checks[0].report_only && rep.checks[0].pass && rep.all_pass());
+    assert!(discharge::markdown(&rep).contains("report only"));
+    let rep = discharge::compare(&sp, "x", 9.81, &[a]).unwrap();
+    assert!(rep.checks.is_empty());
+}
+
+/// The twoPhaseEulerFoam export starts from cpfd's own solids: ρp Σ α V of
+/// stage 1's initial α is the mass of cpfd's initial parcels in the kept
+/// cells (MPPICFoam's fill mass, `hopper.json`), the cells above the
+/// discharge plane are the tail `twofluid_cells.json` names, and stage 2's
+/// mesh has the gate cells more.
+#[test]
+fn two_phase_hopper_export_starts_from_cpfd_solids() {
+    let scene = scene();
+    let dir = tempfile::tempdir().unwrap();
+    let meta = twofluid_hopper::export(&scene, dir.path(), &Default::default()).unwrap();
+    assert_eq!(meta.code, "two-phase");
+    let hm = HopperMeta::read(dir.path()).unwrap();
+    let cm = twofluid_hopper::CellsMeta::read(dir.path()).unwrap();
+    assert_eq!(cm.stages.len(), 2);
+    let (s1, s2) = (&cm.stages[0], &cm.stages[1]);
+    assert!(s1.cells < s2.cells, "{cm:?}");
+    let alpha = compare::twofluid::read_internal_field(
+        &dir.path().join("stage1/0.orig/alpha.particles"),
+        s1.cells,
+    )
+    .unwrap();
+    let mass = cm.density * cm.cell_volume * alpha.iter().sum::<f64>();
+    assert!(
+        (mass - hm.fill_mass).abs() < 1e-9 * hm.fill_mass,
+        "{mass} vs {}",
+        hm.fill_mass
+    );
+    let mdir = tempfile::tempdir().unwrap();
+    mppic_hopper::export(&scene, mdir.path(), &Default::default()).unwrap();
+    let mp = HopperMeta::read(mdir.path()).unwrap();
+    assert!(
+        (mp.fill_mass - hm.fill_mass).abs() < 1e-12,
+        "{} vs {}",
+        mp.fill_mass,
+        hm.fill_mass
+    );
+    // Nothing below the plane at the start (the gate holds the fill); the
+    // alphaMax the solver gets is the case's θcp.
+    assert!(alpha[..s1.first_above].iter().all(|&a| a == 0.0));
+    assert!(alpha.iter().all(|&a| (0.0..=0.64).contains(&a)));
+    let tp = std::fs::read_to_string(
+        dir.path()
+            .join("stage1/constant/turbulenceProperties.particles"),
+    )
+    .unwrap();
+    assert!(tp.contains("alphaMax                0.64;"), "{tp}");
+    assert!(tp.contains("frictionalStressModel   JohnsonJacksonSchaeffer;"));
+    let cd = std::fs::read_to_string(dir.path().join("stage2/system/controlDict")).unwrap();
+    assert!(
+        cd.contains("startTime       0.3;") && cd.contains("writeFormat     ascii;"),
+        "{cd}"
+    );
+}
+
+/// The twoPhaseEulerFoam fixture (a run of tests/cases/hopper_micro.toml;
+/// `alpha.particles` of three of its time folders): the mass below the
+/// plane is ρp V Σ α over the cells above it at the first sample minus now,
+/// as that run's own discharge.csv gave it from all its folders. (Most of
+/// it is the stage-1 loss of the micro case's coarse bed, whose top is
+/// thrown up and out at the start; see tests/fixtures/hopper/README.md.)
+#[test]
+fn two_phase_fixture_reads_the_mass_below_the_plane() {
+    let dir = fixtures().join("two-phase");
+    let hm = HopperMeta::read(&dir).unwrap();
+    assert_eq!(hm.case_name, "hopper_micro");
+    let s = discharge::read_run(&dir, &hm, "two-phase").unwrap();
+    assert_eq!(s.code, "two-phase");
+    assert_eq!(s.particles, None);
+    // That run's discharge.csv at these times.
+    let want = [
+        (0.0, 0.0),
+        (0.32, 0.003_219_170_014_845_795),
+        (0.34, 0.003_600_053_704_962_282),
+    ];
+    assert_eq!(s.t, want.iter().map(|w| w.0).collect::<Vec<_>>());
+    for (m, w) in s.mass_out.iter().zip(&want) {
+        assert!((m - w.1).abs() < 1e-12, "{:?} vs {want:?}", s.mass_out);
+    }
+    // By hand: the first folder's mass above the plane from its own α.
+    let cm = twofluid_hopper::CellsMeta::read(&dir).unwrap();
+    let a = compare::twofluid::read_internal_field(
+        &dir.join("stage1/0/alpha.particles"),
+        cm.stages[0].cells,
+    )
+    .unwrap();
+    let m0 = cm.density * cm.cell_volume * a[cm.stages[0].first_above..].iter().sum::<f64>();
+    let (_, above) = twofluid_hopper::mass_above(&dir).unwrap();
+    assert!((above[0] - m0).abs() < 1e-15);
 }
