@@ -81,3 +81,34 @@ subset_mesh() {
         subsetMesh fluid -patch walls -overwrite > log.subsetMesh 2>&1) ||
         { echo "mesh of $1 failed, see its log.blockMesh / log.subsetMesh" >&2; exit 1; }
 }
+
+# run_gate_stages SOLVER CONTINUE LABEL: runs the two stages of a hopper
+# export in $out (stage1/, then `cpfd-compare CONTINUE`, then stage2/), each
+# `nice` on one core with its log stage*/log.SOLVER; writes $out/run.json
+# (both stages' wall and CPU time together, cells and parcels from
+# export.json, steps) and, on success, discharge.csv. Returns the first
+# failing step's code.
+run_gate_stages() {
+    local solver="$1" cont="$2" label="$3" rc=0 wall cpu wall2 cpu2 steps
+    cp -r "$out/stage1/0.orig" "$out/stage1/0"
+    (cd "$out/stage1" && timed ../time1.txt bash -c "exec nice -n 10 $solver > log.$solver 2>&1") || rc=$?
+    if [ "$rc" -eq 0 ]; then
+        "$bin" "$cont" "$case_file" "$out"
+        (cd "$out/stage2" && timed ../time2.txt bash -c "exec nice -n 10 $solver > log.$solver 2>&1") || rc=$?
+    fi
+    read -r wall cpu < "$out/time1.txt"
+    if [ -f "$out/time2.txt" ]; then
+        read -r wall2 cpu2 < "$out/time2.txt"
+        wall=$(awk -v a="$wall" -v b="$wall2" 'BEGIN { printf "%.3f", a + b }')
+        cpu=$(awk -v a="$cpu" -v b="$cpu2" 'BEGIN { printf "%.3f", a + b }')
+    fi
+    steps=$(cat "$out"/stage*/log."$solver" | grep -c '^Time = ' || true)
+    write_run_json "$out/run.json" "$label" "$wall" "$cpu" "$rc" "$(json_num "$out/export.json" cells)" \
+        "$(json_num "$out/export.json" parcels)" "$steps" "stage1/log.$solver stage2/log.$solver"
+    echo "$solver hopper: exit $rc, $steps steps, wall $wall s, cpu $cpu s ($out/run.json)"
+    if [ "$rc" -ne 0 ]; then
+        tail -20 "$out"/stage*/log."$solver" >&2
+        return "$rc"
+    fi
+    "$bin" discharge-series "$out"
+}

@@ -4,7 +4,8 @@
 # each well under 3 minutes on one core. Checks that each wrote run.json with exit code 0 and
 # a profiles.csv. Then the CI-sized hopper (cases/ci_hopper_sand.toml) in
 # LIGGGHTS (coarse-grain 3, E 1 MPa, the fill below 3 cm, to 0.45 s) and in
-# MPPICFoam (to 0.45 s), and their discharge rates against Beverloo
+# MPPICFoam (to 0.45 s) and in twoPhaseEulerFoam (to 0.45 s, ≈ 2 min on one
+# core; its rate is tabled, not checked), and their discharge rates against Beverloo
 # (external/compare/specs/ci_hopper_sand_external_ci.toml; exits non-zero
 # when one is outside its tolerance). OUT defaults to a temporary folder.
 set -euo pipefail
@@ -21,11 +22,13 @@ for code in mppic two-fluid liggghts; do
 done
 "$here/run-liggghts-hopper.sh" "$here/../cases/ci_hopper_sand.toml" "$out/liggghts-hopper" --youngs 1e6 --fill-top 0.03 --end 0.45
 "$here/run-mppic-hopper.sh" "$here/../cases/ci_hopper_sand.toml" "$out/mppic-hopper" --end 0.45
-for code in liggghts-hopper mppic-hopper; do
+"$here/run-twofluid-hopper.sh" "$here/../cases/ci_hopper_sand.toml" "$out/two-phase-hopper" --end 0.45
+for code in liggghts-hopper mppic-hopper two-phase-hopper; do
     grep -q '"exit_code": 0' "$out/$code/run.json"
     echo "external $code: $(grep wall_time_s "$out/$code/run.json" | tr -d ' ,')"
 done
 source "$here/external-common.sh"
 "$(compare_bin)" discharge --spec "$here/../external/compare/specs/ci_hopper_sand_external_ci.toml" \
-    --run "liggghts=$out/liggghts-hopper" --run "mppic=$out/mppic-hopper" --out "$out/discharge.md"
-echo "external: 5 passed, 0 failed"
+    --run "liggghts=$out/liggghts-hopper" --run "mppic=$out/mppic-hopper" \
+    --run "two-phase=$out/two-phase-hopper" --out "$out/discharge.md"
+echo "external: 6 passed, 0 failed"

@@ -494,24 +494,58 @@ pub fn export(scene: &Scene, out: &Path, opt: &Options) -> Result<ExportMeta> {
     ));
     let mut hm = hm;
     hm.fill_mass = mass;
-    let meta = ExportMeta {
-        code: CODE.into(),
-        case_name: scene.name.clone(),
-        case_file: opt.case_file.clone(),
-        species: scene.species.iter().map(|s| s.name.clone()).collect(),
-        cells: n2,
-        parcels: cloud.pos.len(),
-        real_particles: cloud.n.iter().sum(),
-        dt,
-        steps: (end / dt).round() as u64,
-        end_time: end,
-        write_interval: wi,
-        profile: scene_util::profile_spec(scene, 2, scene_util::cross_section(scene, 2)),
-        notes,
-    };
+    let mut meta = gate_run_meta(scene, &opt.case_file, CODE, dt, end, wi, notes);
+    meta.cells = n2;
+    meta.parcels = cloud.pos.len();
+    meta.real_particles = cloud.n.iter().sum();
     hm.write(out)?;
     meta.write(out)?;
     Ok(meta)
+}
+
+/// `export.json` of a gate run (no cells or parcels yet: the caller sets them).
+pub(crate) fn gate_run_meta(
+    scene: &Scene,
+    case_file: &str,
+    code: &str,
+    dt: f64,
+    end: f64,
+    write_interval: f64,
+    notes: Vec<String>,
+) -> ExportMeta {
+    ExportMeta {
+        code: code.into(),
+        case_name: scene.name.clone(),
+        case_file: case_file.into(),
+        species: scene.species.iter().map(|s| s.name.clone()).collect(),
+        cells: 0,
+        parcels: 0,
+        real_particles: 0.0,
+        dt,
+        steps: (end / dt).round() as u64,
+        end_time: end,
+        write_interval,
+        profile: scene_util::profile_spec(scene, 2, scene_util::cross_section(scene, 2)),
+        notes,
+    }
+}
+
+/// Stage 1's last time folder of a gate run in `out`; an error unless it
+/// is the gate time (stage 1 finished).
+pub(crate) fn stage1_last(out: &Path, hm: &HopperMeta) -> Result<std::path::PathBuf> {
+    let s1 = out.join("stage1");
+    let times = mppic::time_dirs(&s1)?;
+    let (t_last, last) = times
+        .last()
+        .ok_or_else(|| Error::Other(format!("{}: no time folders", s1.display())))?;
+    if (t_last - hm.gate_time).abs() > 1e-6 {
+        return Err(Error::Other(format!(
+            "{}: the last time folder is {t_last} s, not the gate time {} s (stage 1 did not finish)",
+            s1.display(),
+            hm.gate_time
+        )));
+    }
+    Ok(last.clone())
 }
 
 /// Open cells and their area in the layer of the discharge plane.
@@ -532,20 +566,9 @@ pub(crate) fn tube_area(grid: &Grid, keep: &[bool], hm: &HopperMeta) -> Option<(
 /// rest. Returns the number of parcels carried over.
 pub fn continue_stage2(scene: &Scene, out: &Path) -> Result<usize> {
     let hm = HopperMeta::read(out)?;
-    let s1 = out.join("stage1");
     let s2 = out.join("stage2");
-    let times = mppic::time_dirs(&s1)?;
-    let (t_last, last) = times
-        .last()
-        .ok_or_else(|| Error::Other(format!("{}: no time folders", s1.display())))?;
-    if (t_last - hm.gate_time).abs() > 1e-6 {
-        return Err(Error::Other(format!(
-            "{}: the last time folder is {t_last} s, not the gate time {} s (stage 1 did not finish)",
-            s1.display(),
-            hm.gate_time
-        )));
-    }
-    let cloud = read_cloud(last)?;
+    let last = stage1_last(out, &hm)?;
+    let cloud = read_cloud(&last)?;
     let gm = GateMeshes::new(scene, hm.gate_time);
     let grid = &gm.grid;
     let idx2 = subset_index(&gm.keep2);

@@ -24,7 +24,6 @@ use crate::hopper::{self, HopperMeta};
 use crate::meta::ExportMeta;
 use crate::mppic::{self, patch_name};
 use crate::mppic_hopper::{self as mh, GateMeshes, WALL_PATCH};
-use crate::scene_util;
 use cpfd::grid::Grid;
 use cpfd::particles::sampling::DiameterSampler;
 use cpfd::scene::{Basis, Boundary, Scene, WallSlip};
@@ -618,21 +617,8 @@ pub fn export(scene: &Scene, out: &Path, opt: &Options) -> Result<ExportMeta> {
     .write(out)?;
     let mut hm = hm;
     hm.fill_mass = kept.mass;
-    let meta = ExportMeta {
-        code: CODE.into(),
-        case_name: scene.name.clone(),
-        case_file: opt.case_file.clone(),
-        species: scene.species.iter().map(|s| s.name.clone()).collect(),
-        cells: n2,
-        parcels: 0,
-        real_particles: 0.0,
-        dt,
-        steps: (end / dt).round() as u64,
-        end_time: end,
-        write_interval: wi,
-        profile: scene_util::profile_spec(scene, 2, scene_util::cross_section(scene, 2)),
-        notes,
-    };
+    let mut meta = mh::gate_run_meta(scene, &opt.case_file, CODE, dt, end, wi, notes);
+    meta.cells = n2;
     hm.write(out)?;
     meta.write(out)?;
     Ok(meta)
@@ -683,21 +669,10 @@ fn read_fields(dir: &Path, n: usize) -> Result<Fields> {
 pub fn continue_stage2(scene: &Scene, out: &Path) -> Result<f64> {
     let hm = HopperMeta::read(out)?;
     let cm = CellsMeta::read(out)?;
-    let s1 = out.join("stage1");
-    let times = mppic::time_dirs(&s1)?;
-    let (t_last, last) = times
-        .last()
-        .ok_or_else(|| Error::Other(format!("{}: no time folders", s1.display())))?;
-    if (t_last - hm.gate_time).abs() > 1e-6 {
-        return Err(Error::Other(format!(
-            "{}: the last time folder is {t_last} s, not the gate time {} s (stage 1 did not finish)",
-            s1.display(),
-            hm.gate_time
-        )));
-    }
+    let last = mh::stage1_last(out, &hm)?;
     let gm = GateMeshes::new(scene, hm.gate_time);
     let (n1, _) = gm.cells();
-    let f1 = read_fields(last, n1)?;
+    let f1 = read_fields(&last, n1)?;
     let f2 = map_fields(&gm.keep1, &gm.keep2, &f1);
     write_fields(scene, &out.join("stage2"), &num(hm.gate_time), &f2)?;
     Ok(cm.density * cm.cell_volume * f2.alpha.iter().sum::<f64>())
