@@ -75,7 +75,7 @@ pub(crate) fn block_cell(grid: &Grid, x: [f64; 3]) -> usize {
     grid.cell(ijk[0], ijk[1], ijk[2])
 }
 
-pub(crate) fn cell_set(keep: &[bool]) -> String {
+fn cell_set(keep: &[bool]) -> String {
     let loc = "constant/polyMesh/sets";
     header("cellSet", loc, "fluid")
         + &list_body(
@@ -87,7 +87,7 @@ pub(crate) fn cell_set(keep: &[bool]) -> String {
 }
 
 /// blockMeshDict with the (empty) wall patch the exposed faces go to.
-pub(crate) fn block_mesh_dict(scene: &Scene) -> String {
+fn block_mesh_dict(scene: &Scene) -> String {
     mppic::block_mesh_dict(scene).replace(
         ");\n\nmergePatchPairs",
         &format!("    {WALL_PATCH}\n    {{\n        type wall;\n        faces ( );\n    }}\n);\n\nmergePatchPairs"),
@@ -232,6 +232,15 @@ fn write_cloud(case: &Path, time: &str, cloud: &Cloud, cell: &[usize]) -> Result
     )
 }
 
+/// A stage's mesh input: the blockMeshDict and the cellSet of the kept
+/// cells. blockMesh clears constant/polyMesh, so the set goes to
+/// `system/cellSet.fluid`, which the run script (`subset_mesh`) copies to
+/// constant/polyMesh/sets/fluid after it.
+pub(crate) fn write_stage_mesh(scene: &Scene, dir: &Path, keep: &[bool]) -> Result<()> {
+    write_file(&dir.join("system/blockMeshDict"), &block_mesh_dict(scene))?;
+    write_file(&dir.join("system/cellSet.fluid"), &cell_set(keep))
+}
+
 /// One stage's case folder: mesh dictionaries, the cellSet, the fields in
 /// `0.orig/` (copied to the start time after subsetMesh, which must not
 /// see them), controlDict from `start` to `end`.
@@ -249,10 +258,7 @@ fn write_stage(
 ) -> Result<()> {
     let fluid = scene.fluid.as_ref().expect("checked by the caller");
     let w = |rel: &str, text: String| write_file(&dir.join(rel), &text);
-    w("system/blockMeshDict", block_mesh_dict(scene))?;
-    // blockMesh clears constant/polyMesh: the run script copies this to
-    // constant/polyMesh/sets/fluid after it.
-    w("system/cellSet.fluid", cell_set(keep))?;
+    write_stage_mesh(scene, dir, keep)?;
     mppic::write_system_constant(
         scene,
         fluid,

@@ -377,10 +377,7 @@ fn write_stage(
     let fluid = scene.fluid.as_ref().expect("checked by the export");
     let sp = &scene.species[0];
     let w = |rel: &str, text: String| write_file(&dir.join(rel), &text);
-    w("system/blockMeshDict", mh::block_mesh_dict(scene))?;
-    // blockMesh clears constant/polyMesh: the run script copies this to
-    // constant/polyMesh/sets/fluid after it.
-    w("system/cellSet.fluid", mh::cell_set(keep))?;
+    mh::write_stage_mesh(scene, dir, keep)?;
     w(
         "system/controlDict",
         format!(
