@@ -66,7 +66,7 @@ pub fn subset_index(keep: &[bool]) -> Vec<Option<usize>> {
         .collect()
 }
 
-pub(crate) fn block_cell(grid: &Grid, x: [f64; 3]) -> usize {
+fn block_cell(grid: &Grid, x: [f64; 3]) -> usize {
     let mut ijk = [0usize; 3];
     for a in 0..3 {
         let f = ((x[a] - grid.origin[a]) / grid.h[a]).floor();
@@ -94,7 +94,7 @@ fn block_mesh_dict(scene: &Scene) -> String {
     )
 }
 
-pub(crate) fn add_patch(field: String, entry: &str) -> String {
+fn add_patch(field: String, entry: &str) -> String {
     let body = field
         .trim_end()
         .strip_suffix('}')
@@ -555,7 +555,7 @@ pub(crate) fn stage1_last(out: &Path, hm: &HopperMeta) -> Result<std::path::Path
 }
 
 /// Open cells and their area in the layer of the discharge plane.
-pub(crate) fn tube_area(grid: &Grid, keep: &[bool], hm: &HopperMeta) -> Option<(usize, f64)> {
+fn tube_area(grid: &Grid, keep: &[bool], hm: &HopperMeta) -> Option<(usize, f64)> {
     let k = ((hm.plane - grid.origin[2]) / grid.h[2]).floor();
     if k < 0.0 || k as usize >= grid.n[2] {
         return None;

@@ -465,3 +465,50 @@ fn two_phase_fixture_reads_the_mass_below_the_plane() {
     let (_, above) = twofluid_hopper::mass_above(&dir).unwrap();
     assert!((above[0] - m0).abs() < 1e-15);
 }
+
+/// Where twoPhaseEulerFoam is installed: scripts/run-twofluid-hopper.sh on
+/// tests/cases/hopper_micro.toml to 0.31 s (about 15 s on one core) exits 0,
+/// writes run.json and discharge.csv, and stage 2 starts from exactly stage
+/// 1's last solids (the mapped fields).
+#[test]
+fn two_phase_hopper_runs_where_installed() {
+    let have = Command::new("bash")
+        .arg("-c")
+        .arg("command -v twoPhaseEulerFoam >/dev/null")
+        .status()
+        .is_ok_and(|s| s.success());
+    if !have {
+        eprintln!("SKIPPED running twoPhaseEulerFoam: not installed (scripts/install-external.sh installs it)");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let o = Command::new("bash")
+        .arg(root().join("scripts/run-twofluid-hopper.sh"))
+        .arg(root().join("external/compare/tests/cases/hopper_micro.toml"))
+        .arg(&out)
+        .args(["--end", "0.31"])
+        .env("CPFD_COMPARE", env!("CARGO_BIN_EXE_cpfd-compare"))
+        .output()
+        .unwrap();
+    let log = String::from_utf8_lossy(&o.stdout).to_string() + &String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{log}");
+    let run = std::fs::read_to_string(out.join("run.json")).unwrap();
+    assert!(run.contains("\"exit_code\": 0"), "{run}");
+    let cm = twofluid_hopper::CellsMeta::read(&out).unwrap();
+    let mass = |stage: usize, t: &str| {
+        let a = compare::twofluid::read_internal_field(
+            &out.join(&cm.stages[stage].dir)
+                .join(t)
+                .join("alpha.particles"),
+            cm.stages[stage].cells,
+        )
+        .unwrap();
+        cm.density * cm.cell_volume * a.iter().sum::<f64>()
+    };
+    let (m1, m2) = (mass(0, "0.3"), mass(1, "0.3"));
+    assert!((m1 - m2).abs() < 1e-12 * m1, "{m1} vs {m2}");
+    let hm = HopperMeta::read(&out).unwrap();
+    let s = discharge::read_run(&out, &hm, "two-phase").unwrap();
+    assert_eq!(s.t.last().copied(), Some(0.31));
+}
