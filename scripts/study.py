@@ -109,6 +109,23 @@ def fit_rate(t, m, a, b):
     return -sxy / sxx
 
 
+def timed_run(cpfd, case, rundir, name):
+    """`cpfd run CASE` into `rundir` under `/usr/bin/time -v`: its
+    summary.json, the peak resident memory [MiB] and the process's wall time
+    [s]; exits the study when the run fails."""
+    t0 = time.time()
+    tv = subprocess.run(
+        ["/usr/bin/time", "-v", cpfd, "run", case, "--out", rundir, "--force", "--quiet"],
+        capture_output=True,
+        text=True,
+    )
+    if tv.returncode != 0:
+        sys.exit(f"study: {name} failed:\n{tv.stderr}")
+    rss = int(re.search(r"Maximum resident set size \(kbytes\): (\d+)", tv.stderr).group(1))
+    summ = json.loads((rundir / "summary.json").read_text())
+    return summ, rss / 1024.0, time.time() - t0
+
+
 def hopper_name(nx, ppc, max_dt, seed):
     return f"hopper_nx{nx}_ppc{ppc}_dt{max_dt * 1e3:g}ms_seed{seed}"
 
@@ -121,16 +138,7 @@ def run_hopper_point(cpfd, out, text, nx, ppc, max_dt, seed):
     result = out / "runs" / f"{name}.json"
     if result.is_file():
         return json.loads(result.read_text())
-    t0 = time.time()
-    tv = subprocess.run(
-        ["/usr/bin/time", "-v", cpfd, "run", case, "--out", rundir, "--force", "--quiet"],
-        capture_output=True,
-        text=True,
-    )
-    if tv.returncode != 0:
-        sys.exit(f"study: {name} failed:\n{tv.stderr}")
-    rss = int(re.search(r"Maximum resident set size \(kbytes\): (\d+)", tv.stderr).group(1))
-    summ = json.loads((rundir / "summary.json").read_text())
+    summ, rss_mib, wall_process = timed_run(cpfd, case, rundir, name)
     rows = (rundir / "monitors.csv").read_text().splitlines()
     head = [h.split(" ")[0] for h in rows[0].split(",")]
     it, im = head.index("time"), head.index("in_hopper")
@@ -151,13 +159,13 @@ def run_hopper_point(cpfd, out, text, nx, ppc, max_dt, seed):
         "spread": (max(windows) - min(windows)) / rate,
         "err_beverloo": 100.0 * (rate / beverloo() - 1.0),
         "wall": summ["wall_time"],
-        "wall_process": time.time() - t0,
+        "wall_process": wall_process,
         "steps": summ["steps"],
         "parcel_steps": summ["parcel_steps"],
         "parcels": summ["parcels_present"],
         "dt_max": summ["dt_max"],
         "dt_min": summ["dt_min"],
-        "rss_mib": rss / 1024.0,
+        "rss_mib": rss_mib,
     }
     result.write_text(json.dumps(r, indent=1))
     print(
@@ -375,16 +383,7 @@ def run_point(cpfd, theory, out, text, nz, ppc, max_dt, seed):
         return json.loads(result.read_text())
     check = subprocess.run([cpfd, "check", case], capture_output=True, text=True, check=True)
     per_parcel = [float(m) for m in re.findall(r"\(([0-9.e+]+) per parcel\)", check.stdout)]
-    t0 = time.time()
-    tv = subprocess.run(
-        ["/usr/bin/time", "-v", cpfd, "run", case, "--out", rundir, "--force", "--quiet"],
-        capture_output=True,
-        text=True,
-    )
-    if tv.returncode != 0:
-        sys.exit(f"study: {name} failed:\n{tv.stderr}")
-    rss = int(re.search(r"Maximum resident set size \(kbytes\): (\d+)", tv.stderr).group(1))
-    summ = json.loads((rundir / "summary.json").read_text())
+    summ, rss_mib, wall_process = timed_run(cpfd, case, rundir, name)
     cmp = subprocess.run([theory, case, "--compare", rundir], capture_output=True, text=True)
     if cmp.returncode != 0:
         sys.exit(f"study: comparing {name} failed:\n{cmp.stderr}")
@@ -409,12 +408,12 @@ def run_point(cpfd, theory, out, text, nz, ppc, max_dt, seed):
         "error": 0.5 * (abs(err["upper"]) + abs(err["lower"])),
         "speeds": err,
         "wall": summ["wall_time"],
-        "wall_process": time.time() - t0,
+        "wall_process": wall_process,
         "steps": summ["steps"],
         "parcel_steps": summ["parcel_steps"],
         "parcels": summ["parcels_present"],
         "dt_max": summ["dt_max"],
-        "rss_mib": rss / 1024.0,
+        "rss_mib": rss_mib,
     }
     result.write_text(json.dumps(r, indent=1))
     print(

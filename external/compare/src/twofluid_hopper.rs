@@ -507,7 +507,8 @@ pub fn export(scene: &Scene, out: &Path, opt: &Options) -> Result<ExportMeta> {
         what: "the case has no [stress]: no close-packing fraction θcp for alphaMax".into(),
     })?;
     let theta_cp = stress.theta_cp;
-    // Without [friction], a sand-like 0.6 (φ 31°).
+    // Without [friction]: 0.6 [-] (φ 31°), within the 30–35° internal friction
+    // angle of dry sand (docs/validation/utube.md, the repose target of issue 5).
     let mu_static = scene
         .friction
         .as_ref()
