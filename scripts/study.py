@@ -310,13 +310,14 @@ def hopper_section(w, cpfd, out, docs):
     w("")
     w("![Hopper: error against wall time, against Beverloo and against the finest grid](accuracy-vs-cost-hopper.png)")
     w("")
-    dt_err = [abs(r["err_beverloo"]) for r in dts]
-    dt_helps = dt_err[0] > dt_err[1] > dt_err[2]
-    grid_helps = toward
-    ppc_err = [abs(r["err_beverloo"]) for r in parcels]
-    ppc_helps = all(a > b for a, b in zip(ppc_err, ppc_err[1:]))
-    helps = [n for n, h in [("a finer grid", grid_helps), ("more parcels", ppc_helps), ("a smaller Δt", dt_helps)] if h]
-    hurts = [n for n, h in [("a finer grid", grid_helps), ("more parcels", ppc_helps), ("a smaller Δt", dt_helps)] if not h]
+    def falls(rows):
+        err = [abs(r["err_beverloo"]) for r in rows]
+        return all(a > b for a, b in zip(err, err[1:]))
+
+    dt_helps = falls(dts)
+    knobs = [("a finer grid", toward), ("more parcels", falls(parcels)), ("a smaller Δt", dt_helps)]
+    helps = [n for n, h in knobs if h]
+    hurts = [n for n, h in knobs if not h]
     w(
         "For a hopper the recommendation differs from the settling column's: the *engineering* "
         f"grid (4 cells across the orifice) at the case's `max_dt` gives "
@@ -330,9 +331,9 @@ def hopper_section(w, cpfd, out, docs):
         + ("; " + " and ".join(hurts) + (" do not" if len(hurts) > 1 else " does not") + " (the tables above)" if hurts else "")
         + ". "
         + (
-            "The hopper's rate is therefore not converged in Δt at the case's 0.5 ms (which "
-            "part of the step needs the smaller Δt, the implicit stress, the friction's return "
-            "map or their coupling, is not measured yet), and a rate from cpfd at the default "
+            "The hopper's rate is therefore not converged in Δt at the case's 0.5 ms (the "
+            "mapped θp scatters past close pack at the large step; docs/validation/hopper.md, "
+            "*Where the time-step dependence comes from*), and a rate from cpfd at the default "
             "step is an upper bound. Use the smallest `max_dt` of this ladder for a hopper; the "
             "excess left there is still the model's (docs/validation/hopper.md)."
             if dt_helps
