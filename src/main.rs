@@ -375,6 +375,9 @@ fn check(case: PathBuf) -> ExitCode {
         r.dt_fraction,
         p.dt_fraction
     );
+    if let Some(advice) = cpfd::presets::frictional_flow_advice(&sim, r.stable_dt) {
+        println!("{advice}");
+    }
     ExitCode::SUCCESS
 }
 

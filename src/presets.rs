@@ -63,6 +63,9 @@ pub struct Resolution {
     /// 0 without parcels.
     pub parcels_per_cell: f64,
     pub dt_fraction: f64,
+    /// The step the solver would choose itself at the start [s] (infinite
+    /// when nothing bounds it).
+    pub stable_dt: f64,
 }
 
 impl Resolution {
@@ -100,6 +103,7 @@ impl Resolution {
             cells_longest,
             parcels_per_cell,
             dt_fraction,
+            stable_dt: stable,
         }
     }
 
@@ -130,9 +134,80 @@ impl Resolution {
     }
 }
 
+/// The hopper study's time-step ladder (docs/accuracy-vs-cost.md, *The
+/// hopper*: `ci_hopper_sand.toml` at 2.5 mm and 8 parcels per cell, one
+/// knob at a time): `max_dt` [s] and the discharge rate's excess over
+/// Beverloo's with the conical correction [%]. The grid and parcel ladders
+/// of that study move the rate away from Beverloo's; only the step brings it
+/// closer.
+pub const HOPPER_DT_LADDER: [(f64, f64); 3] = [(0.5e-3, 81.9), (0.25e-3, 55.8), (0.125e-3, 35.5)];
+
+/// The line `cpfd check` adds for a scene with friction on a particle
+/// stress (a hopper, a heap, a feeder): the presets are the settling
+/// study's, and in the hopper study a discharge rate is not converged in Δt
+/// at the steps such cases take. `max_dt` [s] is the case's (infinite when
+/// unset), `stable` the step the solver would choose itself at the start.
+pub fn frictional_flow_advice(sim: &Simulation, stable: f64) -> Option<String> {
+    if sim.scene.friction.is_none() || sim.scene.stress.is_none() {
+        return None;
+    }
+    let ms = |s: f64| format!("{} ms", (s * 1e3 * 1e4).round() / 1e4);
+    let ladder: Vec<String> = HOPPER_DT_LADDER
+        .iter()
+        .map(|&(dt, e)| format!("{e:.0} % at {}", ms(dt)))
+        .collect();
+    let max_dt = sim.scene.time.max_dt;
+    let this = if max_dt.is_finite() {
+        format!("this case's max_dt is {}", ms(max_dt))
+    } else {
+        format!(
+            "this case sets no max_dt (the solver's own step, {} at the start)",
+            ms(stable)
+        )
+    };
+    let smallest = HOPPER_DT_LADDER[HOPPER_DT_LADDER.len() - 1].0;
+    Some(format!(
+        "dense frictional flow (friction on a particle stress): the presets above are the settling study's; in the hopper study a discharge rate is not converged in the time step (above Beverloo's by {}; docs/accuracy-vs-cost.md, \"The hopper\"); {this}: where a discharge rate matters, take max_dt {} or less and compare two steps",
+        ladder.join(", "),
+        ms(smallest)
+    ))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Reference: the hopper time-step table of docs/accuracy-vs-cost.md
+    /// (written by scripts/study.py): the ladder `cpfd check` quotes is the
+    /// one the doc reports, row for row.
+    #[test]
+    fn hopper_ladder_matches_the_study_doc() {
+        let doc = std::fs::read_to_string(
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/accuracy-vs-cost.md"),
+        )
+        .expect("docs/accuracy-vs-cost.md");
+        let hopper = &doc[doc.find("## The hopper").expect("hopper section")..];
+        let table = &hopper[hopper.find("### Time step").expect("time-step ladder")..];
+        let rows: Vec<(f64, f64)> = table
+            .lines()
+            .skip_while(|l| !l.starts_with("|---"))
+            .skip(1)
+            .take_while(|l| l.starts_with('|'))
+            .map(|l| {
+                let c: Vec<&str> = l.split('|').map(str::trim).collect();
+                let dt: f64 = c[3].split(' ').next().unwrap().parse().unwrap();
+                let e: f64 = c[6].trim_end_matches(" %").parse().unwrap();
+                (dt * 1e-3, e)
+            })
+            .collect();
+        assert_eq!(rows.len(), HOPPER_DT_LADDER.len(), "{rows:?}");
+        for (r, l) in rows.iter().zip(HOPPER_DT_LADDER.iter()) {
+            assert!(
+                (r.0 - l.0).abs() < 1e-12 && (r.1 - l.1).abs() < 0.05,
+                "{r:?} vs {l:?}"
+            );
+        }
+    }
 
     #[test]
     fn each_preset_is_closest_to_itself_and_the_ends_to_the_end_presets() {
@@ -141,6 +216,7 @@ mod tests {
                 cells_longest: p.cells_longest,
                 parcels_per_cell: p.parcels_per_cell,
                 dt_fraction: p.dt_fraction,
+                stable_dt: 1.0,
             };
             assert_eq!(r.closest().0.name, p.name);
             assert_eq!(r.closest().1, 0.0);
@@ -150,12 +226,14 @@ mod tests {
             cells_longest: 5.0,
             parcels_per_cell: 2.0,
             dt_fraction: 1.0,
+            stable_dt: 1.0,
         };
         assert_eq!(coarse.closest().0.name, "quick look");
         let fine = Resolution {
             cells_longest: 400.0,
             parcels_per_cell: 1000.0,
             dt_fraction: 0.1,
+            stable_dt: 1.0,
         };
         assert_eq!(fine.closest().0.name, "converged");
         // The distance is in octaves: twice the cells is one.

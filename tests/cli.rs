@@ -337,6 +337,17 @@ fn dt_far_above_the_stable_one_is_reported_with_its_limit() {
 /// cell); the full `settling_davis.toml` (120 cells, 125 + 64) is nearest
 /// "converged" (80, 189); `ci_settling_short.toml` (20 cells, 8 parcels per
 /// filled cell) nearest "quick look" (20, 12).
+/// The standard output of `cpfd check cases/CASE.toml`, which must succeed.
+fn check_stdout(case: &str) -> String {
+    let o = common::cli::cpfd()
+        .arg("check")
+        .arg(root().join(format!("cases/{case}.toml")))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0), "{case}");
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
 #[test]
 fn check_names_the_closest_accuracy_preset() {
     for (case, preset) in [
@@ -344,13 +355,7 @@ fn check_names_the_closest_accuracy_preset() {
         ("settling_davis", "converged"),
         ("ci_settling_short", "quick look"),
     ] {
-        let o = common::cli::cpfd()
-            .arg("check")
-            .arg(root().join(format!("cases/{case}.toml")))
-            .output()
-            .unwrap();
-        assert_eq!(o.status.code(), Some(0));
-        let s = String::from_utf8_lossy(&o.stdout);
+        let s = check_stdout(case);
         let line = s
             .lines()
             .find(|l| l.starts_with("accuracy preset: "))
@@ -359,5 +364,32 @@ fn check_names_the_closest_accuracy_preset() {
             line.starts_with(&format!("accuracy preset: closest to \"{preset}\" (")),
             "{case}: {line}"
         );
+    }
+}
+
+/// `cpfd check` warns a frictional case that a discharge rate is not
+/// converged in Δt at its step, quoting the hopper study's ladder
+/// (docs/accuracy-vs-cost.md, "The hopper"; src/presets.rs), and says
+/// nothing of it for a case without friction.
+#[test]
+fn check_warns_a_frictional_case_of_the_time_step() {
+    for (case, expect) in [
+        ("ci_hopper_sand", Some("this case's max_dt is 0.5 ms")),
+        ("ci_pile_sand", Some("this case's max_dt is 1 ms")),
+        ("ci_settling_davis", None),
+    ] {
+        let s = check_stdout(case);
+        let line = s.lines().find(|l| l.starts_with("dense frictional flow"));
+        match expect {
+            Some(e) => {
+                let line = line.unwrap_or_else(|| panic!("{case}: no advice in:\n{s}"));
+                assert!(line.contains(e), "{case}: {line}");
+                assert!(
+                    line.contains("82 % at 0.5 ms") && line.contains("take max_dt 0.125 ms"),
+                    "{case}: {line}"
+                );
+            }
+            None => assert!(line.is_none(), "{case}: {line:?}"),
+        }
     }
 }
