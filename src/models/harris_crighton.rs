@@ -26,6 +26,26 @@ pub fn stress_derivative(s: &StressSpec, theta_p: f64) -> f64 {
     }
 }
 
+/// [`stress`] and [`stress_derivative`] at once, with one power where both
+/// clamp `theta_p` alike (the same bits as the two calls).
+#[inline]
+fn stress_and_derivative(s: &StressSpec, theta_p: f64) -> (f64, f64) {
+    let tp = theta_p.clamp(0.0, 1.0 - 1e-12);
+    if tp < 1e-12 {
+        return (stress(s, theta_p), stress_derivative(s, theta_p));
+    }
+    let num = s.ps * tp.powf(s.beta);
+    let dnum = s.beta * num / tp;
+    let a = s.theta_cp - tp;
+    let b = s.epsilon * (1.0 - tp);
+    let d = if a >= b {
+        dnum / a + num / (a * a)
+    } else {
+        dnum / b + num * s.epsilon / (b * b)
+    };
+    (num / a.max(b), d)
+}
+
 /// The solids fraction at which the stress is `tau` [Pa] (the inverse of
 /// [`stress`], which is continuous and strictly increasing on [0, 1)):
 /// safeguarded Newton from `guess`, bisection when a step leaves the bracket.
@@ -36,7 +56,8 @@ pub fn inverse(s: &StressSpec, tau: f64, guess: f64) -> f64 {
     let (mut lo, mut hi) = (0.0f64, 1.0 - 1e-12);
     let mut x = guess.clamp(1e-12, hi);
     for _ in 0..100 {
-        let f = stress(s, x) - tau;
+        let (t, d) = stress_and_derivative(s, x);
+        let f = t - tau;
         if f == 0.0 {
             return x;
         }
@@ -45,7 +66,6 @@ pub fn inverse(s: &StressSpec, tau: f64, guess: f64) -> f64 {
         } else {
             lo = x;
         }
-        let d = stress_derivative(s, x);
         let mut xn = x - f / d;
         if !(xn > lo && xn < hi) {
             xn = 0.5 * (lo + hi);
@@ -96,6 +116,31 @@ pub(crate) mod tests {
             let h = 1e-7;
             let fd = (stress(&s, tp + h) - stress(&s, tp - h)) / (2.0 * h);
             approx::assert_relative_eq!(stress_derivative(&s, tp), fd, max_relative = 1e-5);
+        }
+    }
+
+    /// The fused evaluation is the two separate ones, to the bit, on both
+    /// branches and at the clamps.
+    #[test]
+    fn fused_evaluation_is_bitwise_the_separate_ones() {
+        let s = spec();
+        for tp in [
+            0.0,
+            1e-13,
+            1e-12,
+            1e-4,
+            0.3,
+            0.55,
+            0.599,
+            0.6,
+            0.65,
+            0.9,
+            1.0 - 1e-13,
+            1.0,
+        ] {
+            let (t, d) = stress_and_derivative(&s, tp);
+            assert_eq!(t.to_bits(), stress(&s, tp).to_bits(), "{tp}");
+            assert_eq!(d.to_bits(), stress_derivative(&s, tp).to_bits(), "{tp}");
         }
     }
 
