@@ -330,13 +330,6 @@ fn dt_far_above_the_stable_one_is_reported_with_its_limit() {
     assert!(!String::from_utf8_lossy(&o.stderr).contains("warning"));
 }
 
-/// `cpfd check` names the accuracy preset (src/presets.rs,
-/// docs/accuracy-vs-cost.md) a case is closest to. Reference: the presets
-/// are the study's ladder points of `ci_settling_davis.toml` — the CI case
-/// is the "engineering" point (40 cells up, 64 + 27 parcels per filled
-/// cell); the full `settling_davis.toml` (120 cells, 125 + 64) is nearest
-/// "converged" (80, 189); `ci_settling_short.toml` (20 cells, 8 parcels per
-/// filled cell) nearest "quick look" (20, 12).
 /// The standard output of `cpfd check cases/CASE.toml`, which must succeed.
 fn check_stdout(case: &str) -> String {
     let o = common::cli::cpfd()
@@ -348,6 +341,13 @@ fn check_stdout(case: &str) -> String {
     String::from_utf8_lossy(&o.stdout).into_owned()
 }
 
+/// `cpfd check` names the accuracy preset (src/presets.rs,
+/// docs/accuracy-vs-cost.md) a case is closest to. Reference: the presets
+/// are the study's ladder points of `ci_settling_davis.toml` — the CI case
+/// is the "engineering" point (40 cells up, 64 + 27 parcels per filled
+/// cell); the full `settling_davis.toml` (120 cells, 125 + 64) is nearest
+/// "converged" (80, 189); `ci_settling_short.toml` (20 cells, 8 parcels per
+/// filled cell) nearest "quick look" (20, 12).
 #[test]
 fn check_names_the_closest_accuracy_preset() {
     for (case, preset) in [

@@ -15,7 +15,12 @@ pub fn stress(s: &StressSpec, theta_p: f64) -> f64 {
 #[inline]
 pub fn stress_derivative(s: &StressSpec, theta_p: f64) -> f64 {
     let tp = theta_p.clamp(1e-12, 1.0 - 1e-12);
-    let num = s.ps * tp.powf(s.beta);
+    derivative_from(s, tp, s.ps * tp.powf(s.beta))
+}
+
+/// dτp/dθp at a clamped `tp` from its numerator `num` = Ps tp^β.
+#[inline]
+fn derivative_from(s: &StressSpec, tp: f64, num: f64) -> f64 {
     let dnum = s.beta * num / tp;
     let a = s.theta_cp - tp;
     let b = s.epsilon * (1.0 - tp);
@@ -35,15 +40,8 @@ fn stress_and_derivative(s: &StressSpec, theta_p: f64) -> (f64, f64) {
         return (stress(s, theta_p), stress_derivative(s, theta_p));
     }
     let num = s.ps * tp.powf(s.beta);
-    let dnum = s.beta * num / tp;
-    let a = s.theta_cp - tp;
-    let b = s.epsilon * (1.0 - tp);
-    let d = if a >= b {
-        dnum / a + num / (a * a)
-    } else {
-        dnum / b + num * s.epsilon / (b * b)
-    };
-    (num / a.max(b), d)
+    let den = (s.theta_cp - tp).max(s.epsilon * (1.0 - tp));
+    (num / den, derivative_from(s, tp, num))
 }
 
 /// The solids fraction at which the stress is `tau` [Pa] (the inverse of
