@@ -166,10 +166,11 @@ fn packing(c: &mut Criterion) {
         theta_cp: 0.6,
         epsilon: 1e-7,
         one_sided: false,
+        realised_operator: false,
     };
     // 1/(ρp (1 + Δt Dp)): glass in water, Δt 1 ms, Dp ≈ 40 1/s.
     let mob = vec![1.0 / (2500.0 * 1.04); g.ncells()];
-    let mut pk = Packing::new(&g, &open, &fo, [[false; 2]; 3]);
+    let mut pk = Packing::new(&g, &open, &fo, [[false; 2]; 3], false);
     let mut grp = c.benchmark_group(format!("packing_{}t", p.current_num_threads()));
     grp.throughput(Throughput::Elements(g.ncells() as u64));
     grp.bench_function("solve", |b| {

@@ -222,6 +222,15 @@ pub struct StressSpec {
     /// over-packing, but it does not push grains that are already leaving
     /// it (a hopper's throat). See docs/validation/hopper.md.
     pub one_sided: bool,
+    /// The realised stress operator (`[stress] realised_operator`, opt-in):
+    /// the stress solve uses the operator that the parcels' motion realises
+    /// (transverse weights 1/6, 2/3, 1/6 on the face fluxes), and each
+    /// parcel feels the gradient of its nearer face along each axis, so that
+    /// the parcels reach the solve's θ̂ in one step (default: the 7-point
+    /// operator and forces interpolated between the faces, of which the
+    /// parcels realise a quarter or less). See `solver::packing` and
+    /// docs/validation/hopper.md.
+    pub realised_operator: bool,
 }
 
 /// Static/dynamic friction near close pack (method.md E13); see

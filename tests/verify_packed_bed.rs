@@ -108,10 +108,21 @@ fn sand_bed_in_air_comes_to_rest_with_the_one_sided_stress() {
     sand_bed_in_air(true);
 }
 
+/// The same with `[stress] realised_operator` (see tests/verify_stress_realisation.rs).
+#[test]
+fn sand_bed_in_air_comes_to_rest_with_the_realised_operator() {
+    sand_bed_in_air_with(false, true);
+}
+
 fn sand_bed_in_air(one_sided: bool) {
+    sand_bed_in_air_with(one_sided, false);
+}
+
+fn sand_bed_in_air_with(one_sided: bool, realised: bool) {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/ci_sand_bed_air.toml");
     let (mut scene, _) = cpfd::case::load_case(&path).unwrap();
     scene.stress.as_mut().unwrap().one_sided = one_sided;
+    scene.stress.as_mut().unwrap().realised_operator = realised;
     let mut sim = Simulation::new(&scene).unwrap();
     let mass0 = sim.solids_mass();
     run_until(&mut sim, 0.5, |_| {});

@@ -277,6 +277,8 @@ pub struct RawStress {
     pub epsilon: f64,
     #[serde(default)]
     pub one_sided: bool,
+    #[serde(default)]
+    pub realised_operator: bool,
 }
 
 #[derive(Debug, Deserialize)]

@@ -467,8 +467,19 @@ fn stress_section() {
             beta: 3.0,
             theta_cp: 0.6,
             epsilon: 1e-7,
-            one_sided: false
+            one_sided: false,
+            realised_operator: false
         }
+    );
+    let opt = ok(&with(&format!(
+        "{full}one_sided = true\nrealised_operator = true\n"
+    )))
+    .stress
+    .unwrap();
+    assert!(opt.one_sided && opt.realised_operator);
+    assert_err(
+        &with(&format!("{full}realised_operator = \"yes\"\n")),
+        &["realised_operator"],
     );
     for key in ["ps", "beta", "theta_cp", "epsilon"] {
         let text: String = full

@@ -393,6 +393,7 @@ pub fn build_scene(src: &Source, raw: RawCase) -> R<Scene> {
                 theta_cp: c.in_open(&sp.k("theta_cp"), s.theta_cp, 0.0, 1.0, "")?,
                 epsilon: c.in_open(&sp.k("epsilon"), s.epsilon, 0.0, 1.0, "")?,
                 one_sided: s.one_sided,
+                realised_operator: s.realised_operator,
             })
         }
     };

@@ -88,6 +88,7 @@ pub(crate) mod tests {
             theta_cp: 0.6,
             epsilon: 1e-7,
             one_sided: false,
+            realised_operator: false,
         }
     }
 

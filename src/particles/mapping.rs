@@ -276,6 +276,38 @@ impl<'a> Mapper<'a> {
         st
     }
 
+    /// The stencil `st` of `x` on the faces normal to axis `a`, with the
+    /// weights along `a` moved onto the face nearer to `x` (the bilinear
+    /// weights across `a` kept): a face gradient interpolated with it is the
+    /// gradient along `a` of the trilinear interpolant of the cell values, as
+    /// the hat-weighted deposit of the parcels' motion sees it. The particle
+    /// stress force uses it (see `solver::packing`). When every node on that
+    /// side is closed (a wall), `st` is returned unchanged.
+    #[inline]
+    pub fn nearest_along(&self, st: &Stencil, a: usize, x: Vec3) -> Stencil {
+        let s = (x[a] - self.grid.origin[a]) * self.inv_h[a];
+        let keep = usize::from(floor_frac(s).1 >= 0.5);
+        let mut sum = 0.0;
+        for q in 0..8 {
+            if (q >> a) & 1 == keep {
+                sum += st.w[q];
+            }
+        }
+        if sum <= 0.0 {
+            return *st;
+        }
+        let inv = 1.0 / sum;
+        let mut out = *st;
+        for q in 0..8 {
+            out.w[q] = if (q >> a) & 1 == keep {
+                st.w[q] * inv
+            } else {
+                0.0
+            };
+        }
+        out
+    }
+
     /// Value of `field` (on `lattice`) at `x`.
     #[inline]
     pub fn interpolate(&self, lattice: Lattice, field: &[f64], x: Vec3) -> f64 {

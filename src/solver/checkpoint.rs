@@ -243,6 +243,7 @@ impl Simulation {
                 &self.geo.cell_open,
                 &self.geo.face_open,
                 self.geo.parcel_outlets(),
+                self.scene.stress.is_some_and(|s| s.realised_operator),
             );
             p.restore_state(r)?;
             self.packing = Some(p);

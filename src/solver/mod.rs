@@ -338,6 +338,7 @@ impl Simulation {
                 &sim.geo.cell_open,
                 &sim.geo.face_open,
                 sim.geo.parcel_outlets(),
+                scene.stress.is_some_and(|s| s.realised_operator),
             ));
         }
         if scene.friction.is_some_and(|f| f.frictional_shear) {
@@ -975,7 +976,11 @@ impl Simulation {
             let rho_p = rho_sp[p.species[i] as usize];
             let mut s = [0.0; 3];
             for (a, st) in sts.iter().enumerate() {
-                s[a] = -st.gather(&sg[a]) / rho_p;
+                s[a] = if stress.realised_operator {
+                    -m.nearest_along(st, a, x).gather(&sg[a]) / rho_p
+                } else {
+                    -st.gather(&sg[a]) / rho_p
+                };
             }
             if stress.one_sided {
                 // Not pushed along its motion by packed sand it is leaving
@@ -1439,6 +1444,7 @@ impl Simulation {
                 &self.geo.cell_open,
                 &self.geo.face_open,
                 self.geo.parcel_outlets(),
+                self.scene.stress.is_some_and(|s| s.realised_operator),
             ));
         }
         let dt = self.dt;
@@ -1513,6 +1519,12 @@ impl Simulation {
             // θ*, θ̂, τ, residual, diagonal, preconditioner, five CG vectors, flag; six
             // links (12 B each) and one coefficient per face.
             per_cell += 8 * 11 + 1 + 6 * 12 + 3 * 8;
+            if self.scene.stress.is_some_and(|s| s.realised_operator) {
+                // Per face (3 per cell): its two cells (8 B), four transverse
+                // neighbours (16 B), T's diagonal, √w and three operator
+                // passes (8 B each); per cell the operator's result.
+                per_cell += 3 * (8 + 16 + 5 * 8) + 8;
+            }
         }
         if self.fluid.is_some() {
             // Cells: p, θf, rhs, p', r, z, q, s, diag; faces: u, θf, θf°, β, src,

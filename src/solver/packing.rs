@@ -34,6 +34,15 @@
 //! any Δt (a bed at rest settles in a couple of steps instead of jittering),
 //! and θ̂ cannot overshoot because the discrete diffusion is monotone.
 //!
+//! With `[stress] realised_operator` the diffusion operator is the one the
+//! parcels' motion realises (see [`Packing::operator`]): the face fluxes
+//! weighted over the neighbouring rows across each face, a 27-point
+//! stencil, and each parcel feels its nearer face's gradient along each
+//! axis. It is symmetric positive semi-definite but not an M-matrix
+//! (the transverse weights couple a cell positively to the rows beside its
+//! neighbours), so the monotonicity argument above does not carry over;
+//! Newton converges the same way in the tests and runs measured.
+//!
 //! This is the approach of OpenFOAM's implicit packing model (a diffusion
 //! equation for the volume fraction with coefficient Δt dτ/dθ / ρp) taken to
 //! convergence on the full nonlinear stress and started from the predicted
@@ -71,6 +80,35 @@ const MAX_DECREASE: f64 = 1e-3;
 /// neighbours' (see [`Packing::predict`]).
 pub const SMALL_CELL: f64 = 0.2;
 
+/// The transverse weight of the stress operator: the hat-weighted deposit
+/// of a motion that is bilinear across the face gives a row `∫ w_j w_k` =
+/// 1/6 of its neighbours' faces (2/3 its own). See [`Packing::operator`].
+const TRANSVERSE: f64 = 1.0 / 6.0;
+
+const NONE: u32 = u32::MAX;
+
+/// The Jacobi preconditioner of the Newton systems, into `inv_pre`: the
+/// inverse of the operator's diagonal, `diag + ghost + Σ_links coef(face)`.
+fn jacobi(
+    inv_pre: &mut [f64],
+    links: &[[Option<Link>; 6]],
+    diag: &[f64],
+    gw: &[f64],
+    coef: impl Fn(usize) -> f64 + Sync,
+) {
+    inv_pre
+        .par_iter_mut()
+        .with_min_len(MIN_LEN)
+        .enumerate()
+        .for_each(|(c, p)| {
+            let mut d = diag[c] + gw[c];
+            for l in links[c].iter().flatten() {
+                d += coef(l.face as usize);
+            }
+            *p = if d > 0.0 { 1.0 / d } else { 0.0 };
+        });
+}
+
 /// Neighbour of a cell across one of its six faces.
 #[derive(Debug, Clone, Copy)]
 struct Link {
@@ -92,6 +130,24 @@ pub struct Packing {
     face_offset: [usize; 3],
     /// Face coefficients w_f [1/Pa], all axes back to back.
     w: Vec<f64>,
+    /// Per face (all axes back to back): the low and high cell of a link
+    /// (`NONE` where the face is not one).
+    face_cells: Vec<[u32; 2]>,
+    /// Per face: the faces of the same axis one row away across it, along
+    /// the next and the one after the next axis (low, high, low, high), or
+    /// `NONE` where that face is not a link (a wall, the domain's end).
+    face_nb: Vec<[u32; 4]>,
+    /// Per face: the diagonal entry of the transverse weights `T ⊗ T`.
+    t_diag: Vec<f64>,
+    /// √w_f [1/√Pa] per face (0 off the links), for the realised operator.
+    sw: Vec<f64>,
+    /// Scratch of the operator: face differences, and their once and twice
+    /// transversely weighted sums.
+    op_g: Vec<f64>,
+    op_t1: Vec<f64>,
+    op_t2: Vec<f64>,
+    /// The operator's result per cell.
+    op_out: Vec<f64>,
     /// θ* (predicted), θ̂ (iterate) and τ(θ̂).
     pub theta_star: Vec<f64>,
     pub theta: Vec<f64>,
@@ -119,12 +175,15 @@ fn side_face(grid: &Grid, ijk: [usize; 3], a: usize, side: usize) -> usize {
 
 impl Packing {
     /// `outlet[a][side]`: parcels leave through that domain face (not a
-    /// wall, not periodic).
+    /// wall, not periodic); `realised`: the solve will use the realised
+    /// operator (`[stress] realised_operator`), whose arrays are only
+    /// allocated then.
     pub fn new(
         grid: &Grid,
         cell_open: &[f64],
         face_open: &[Vec<f64>; 3],
         outlet: [[bool; 2]; 3],
+        realised: bool,
     ) -> Self {
         let nc = grid.ncells();
         let face_offset = [0, grid.nfaces(0), grid.nfaces(0) + grid.nfaces(1)];
@@ -187,12 +246,66 @@ impl Packing {
             }
         }
         let nf = face_offset[2] + grid.nfaces(2);
+        let onf = if realised { nf } else { 0 };
+        let mut face_cells = vec![[NONE; 2]; onf];
+        for (c, l) in links.iter().enumerate().filter(|_| realised) {
+            for a in 0..3 {
+                if let Some(h) = l[2 * a + 1] {
+                    face_cells[h.face as usize] = [c as u32, h.cell];
+                }
+            }
+        }
+        let mut face_nb = vec![[NONE; 4]; onf];
+        let mut t_diag = vec![0.0; onf];
+        for a in (0..3).filter(|_| realised) {
+            let d = grid.face_dims(a);
+            for f in 0..grid.nfaces(a) {
+                let gf = face_offset[a] + f;
+                if face_cells[gf][0] == NONE {
+                    continue;
+                }
+                let ijk = grid.face_ijk(a, f);
+                let mut td = 1.0;
+                for (k, b) in [(a + 1) % 3, (a + 2) % 3].into_iter().enumerate() {
+                    let mut t = 1.0 - 2.0 * TRANSVERSE;
+                    for (side, step) in [-1i64, 1].into_iter().enumerate() {
+                        let n = d[b] as i64;
+                        let j = ijk[b] as i64 + step;
+                        let j = if grid.periodic[b] { j.rem_euclid(n) } else { j };
+                        let mut m = ijk;
+                        let nb = if (0..n).contains(&j) {
+                            m[b] = j as usize;
+                            let g = face_offset[a] + grid.face(a, m[0], m[1], m[2]);
+                            (face_cells[g][0] != NONE).then_some(g as u32)
+                        } else {
+                            None
+                        };
+                        match nb {
+                            Some(g) => face_nb[gf][2 * k + side] = g,
+                            // The deposit folds a weight that would fall
+                            // on a wall or outside back onto its own row.
+                            None => t += TRANSVERSE,
+                        }
+                    }
+                    td *= t;
+                }
+                t_diag[gf] = td;
+            }
+        }
         Packing {
             links,
             outlets,
             ghost_w: vec![0.0; nc],
             face_offset,
             w: vec![0.0; nf],
+            face_cells,
+            face_nb,
+            t_diag,
+            sw: vec![0.0; onf],
+            op_g: vec![0.0; onf],
+            op_t1: vec![0.0; onf],
+            op_t2: vec![0.0; onf],
+            op_out: vec![0.0; if realised { nc } else { 0 }],
             theta_star: vec![0.0; nc],
             theta: vec![0.0; nc],
             tau: vec![0.0; nc],
@@ -328,6 +441,17 @@ impl Packing {
                 }
             }
         }
+        assert!(
+            !st.realised_operator || self.face_cells.len() == self.w.len(),
+            "the realised operator needs a Packing built for it"
+        );
+        if st.realised_operator {
+            self.sw
+                .par_iter_mut()
+                .zip(self.w.par_iter())
+                .zip(self.face_cells.par_iter())
+                .for_each(|((s, w), fc)| *s = if fc[0] == NONE { 0.0 } else { w.sqrt() });
+        }
         {
             let (outlets, ghost_w) = (&self.outlets, &mut self.ghost_w);
             ghost_w.par_iter_mut().enumerate().for_each(|(c, gw)| {
@@ -349,7 +473,7 @@ impl Packing {
         }
         for it in 1..=NEWTON_MAX_ITERATIONS {
             // Residual and the Jacobian's diagonal term open/τ'.
-            let worst = self.residual(cell_open);
+            let worst = self.residual(cell_open, st.realised_operator);
             self.last_residual = worst;
             if worst <= NEWTON_TOLERANCE {
                 break;
@@ -365,7 +489,11 @@ impl Packing {
                     };
                 });
             }
-            self.last_cg += self.cg();
+            self.last_cg += if st.realised_operator {
+                self.cg_realised()
+            } else {
+                self.cg()
+            };
             // Update τ, then θ = θ(τ).
             let (x, tau, theta, active) = (&self.x, &mut self.tau, &mut self.theta, &self.active);
             tau.par_iter_mut()
@@ -382,9 +510,167 @@ impl Packing {
         }
     }
 
-    /// F_c = open_c (θ̂_c − θ*_c) + Σ w (τ_c − τ_nb) on active cells, into
-    /// `res` (zero elsewhere); returns max |F_c| / open_c.
-    fn residual(&mut self, cell_open: &[f64]) -> f64 {
+    /// The stress operator `(L v)_c`, into `op_out`: the net solids flux out
+    /// of cell c that the stress field v drives, per unit of Δt² M / h², as
+    /// the parcels realise it. A parcel feels the face gradient of its
+    /// nearer face along each axis, bilinearly weighted across it, and
+    /// deposits its motion with hat weights; for parcels spread evenly this
+    /// is `L = Dᵀ S (T ⊗ T) S D`, with D the face differences, S = √w_f and
+    /// T the transverse weights `[1/6, 2/3, 1/6]` along each of the two
+    /// other axes (folded onto a face's own row at walls and at the
+    /// domain's ends, as the deposit folds them). Symmetric positive
+    /// semi-definite; with T = 1 it is the 7-point diffusion operator. A
+    /// 7-point operator alone asks the parcels for what they cannot
+    /// deliver: they realised a quarter of an isolated excess in one step
+    /// and 6 % of the checkerboard (docs/validation/hopper.md). With
+    /// `mask`, cells that are not unknowns count as v = 0.
+    fn operator(&mut self, v: &[f64], mask: bool) {
+        let (fc, sw, active) = (&self.face_cells, &self.sw, &self.active);
+        let val = |c: u32| -> f64 {
+            let c = c as usize;
+            if mask && !active[c] {
+                0.0
+            } else {
+                v[c]
+            }
+        };
+        self.op_g
+            .par_iter_mut()
+            .with_min_len(MIN_LEN)
+            .enumerate()
+            .for_each(|(f, g)| {
+                let [lo, hi] = fc[f];
+                *g = if lo == NONE {
+                    0.0
+                } else {
+                    sw[f] * (val(hi) - val(lo))
+                };
+            });
+        let nb = &self.face_nb;
+        let centre = 1.0 - 2.0 * TRANSVERSE;
+        // One transverse pass: out_f = centre x_f + Σ_side (1/6) x_nb (or x_f, folded).
+        let pass = |x: &[f64], out: &mut [f64], k: usize| {
+            out.par_iter_mut()
+                .with_min_len(MIN_LEN)
+                .enumerate()
+                .for_each(|(f, o)| {
+                    let mut acc = centre * x[f];
+                    for side in 0..2 {
+                        let n = nb[f][2 * k + side];
+                        acc += TRANSVERSE * if n == NONE { x[f] } else { x[n as usize] };
+                    }
+                    *o = acc;
+                });
+        };
+        pass(&self.op_g, &mut self.op_t1, 0);
+        pass(&self.op_t1, &mut self.op_t2, 1);
+        self.op_t2
+            .par_iter_mut()
+            .with_min_len(MIN_LEN)
+            .zip(sw.par_iter())
+            .for_each(|(t, s)| *t *= s);
+        let (links, t2) = (&self.links, &self.op_t2);
+        self.op_out
+            .par_iter_mut()
+            .with_min_len(MIN_LEN)
+            .enumerate()
+            .for_each(|(c, o)| {
+                let mut acc = 0.0;
+                for a in 0..3 {
+                    if let Some(l) = links[c][2 * a] {
+                        acc += t2[l.face as usize];
+                    }
+                    if let Some(l) = links[c][2 * a + 1] {
+                        acc -= t2[l.face as usize];
+                    }
+                }
+                *o = acc;
+            });
+    }
+
+    /// [`Packing::cg`] with the realised operator: Jacobi-PCG for
+    /// (diag + ghost + L) x = −res over the active cells
+    /// (x = 0 on the others); returns the iterations. `res` is negated in
+    /// place to serve as the right-hand side (the next Newton iteration
+    /// computes it afresh).
+    fn cg_realised(&mut self) -> usize {
+        {
+            let (links, sw, td, diag, gw) = (
+                &self.links,
+                &self.sw,
+                &self.t_diag,
+                &self.diag,
+                &self.ghost_w,
+            );
+            jacobi(&mut self.inv_pre, links, diag, gw, |f| {
+                td[f] * sw[f] * sw[f]
+            });
+        }
+        self.res
+            .par_iter_mut()
+            .with_min_len(MIN_LEN)
+            .for_each(|f| *f = -*f);
+        let res = std::mem::take(&mut self.res);
+        let mut x = std::mem::take(&mut self.x);
+        let mut work = std::mem::replace(&mut self.pcg, PcgWork::new(0));
+        let out = {
+            let me = std::cell::RefCell::new(&mut *self);
+            pcg(
+                |s, q| {
+                    let mut me = me.borrow_mut();
+                    me.operator(s, true);
+                    let (lt, diag, gw, active) = (&me.op_out, &me.diag, &me.ghost_w, &me.active);
+                    q.par_iter_mut()
+                        .with_min_len(MIN_LEN)
+                        .enumerate()
+                        .for_each(|(c, y)| {
+                            *y = if active[c] {
+                                (diag[c] + gw[c]) * s[c] + lt[c]
+                            } else {
+                                0.0
+                            };
+                        });
+                },
+                |r, z| {
+                    let me = me.borrow();
+                    let inv = &me.inv_pre;
+                    z.par_iter_mut()
+                        .with_min_len(MIN_LEN)
+                        .enumerate()
+                        .for_each(|(c, z)| *z = r[c] * inv[c])
+                },
+                &res,
+                &mut x,
+                &mut work,
+                CG_TOLERANCE,
+                CG_MAX_ITERATIONS,
+            )
+        };
+        self.res = res;
+        self.x = x;
+        self.pcg = work;
+        out.iterations
+    }
+
+    /// max |F_c| / open_c over the cells, of `res`.
+    fn worst_residual(&self, cell_open: &[f64]) -> f64 {
+        self.res
+            .iter()
+            .zip(cell_open)
+            .map(|(r, o)| if *o > 0.0 { r.abs() / o } else { 0.0 })
+            .fold(0.0, f64::max)
+    }
+
+    /// F_c = open_c (θ̂_c − θ*_c) + ghost_c τ_c + Σ w (τ_c − τ_nb) on active
+    /// cells, into `res` (zero elsewhere); with `realised`, the realised
+    /// operator's (L τ)_c in place of the sum. Returns max |F_c| / open_c.
+    fn residual(&mut self, cell_open: &[f64], realised: bool) -> f64 {
+        if realised {
+            let tau = std::mem::take(&mut self.tau);
+            self.operator(&tau, false);
+            self.tau = tau;
+        }
+        let lt = &self.op_out;
         let (links, w, tau, theta, ts, active) = (
             &self.links,
             &self.w,
@@ -400,16 +686,16 @@ impl Packing {
                 return;
             }
             let mut f = cell_open[c] * (theta[c] - ts[c]) + gw[c] * tau[c];
-            for l in links[c].iter().flatten() {
-                f += w[l.face as usize] * (tau[c] - tau[l.cell as usize]);
+            if realised {
+                f += lt[c];
+            } else {
+                for l in links[c].iter().flatten() {
+                    f += w[l.face as usize] * (tau[c] - tau[l.cell as usize]);
+                }
             }
             *r = f;
         });
-        self.res
-            .iter()
-            .zip(cell_open)
-            .map(|(r, o)| if *o > 0.0 { r.abs() / o } else { 0.0 })
-            .fold(0.0, f64::max)
+        self.worst_residual(cell_open)
     }
 
     /// y = (diag + L) x over active cells (x = 0 on inactive ones).
@@ -446,18 +732,7 @@ impl Packing {
     fn cg(&mut self) -> usize {
         let (links, w, diag, active) = (&self.links, &self.w, &self.diag, &self.active);
         let gw = &self.ghost_w;
-        // Preconditioner: the inverse of the operator's diagonal.
-        self.inv_pre
-            .par_iter_mut()
-            .with_min_len(MIN_LEN)
-            .enumerate()
-            .for_each(|(c, p)| {
-                let mut d = diag[c] + gw[c];
-                for l in links[c].iter().flatten() {
-                    d += w[l.face as usize];
-                }
-                *p = if d > 0.0 { 1.0 / d } else { 0.0 };
-            });
+        jacobi(&mut self.inv_pre, links, diag, gw, |f| w[f]);
         self.res
             .par_iter_mut()
             .with_min_len(MIN_LEN)
@@ -494,6 +769,14 @@ impl Packing {
             ghost_w: _,
             face_offset: _,
             w: _,
+            face_cells: _,
+            face_nb: _,
+            t_diag: _,
+            sw: _,
+            op_g: _,
+            op_t1: _,
+            op_t2: _,
+            op_out: _,
             theta_star,
             theta,
             tau,
@@ -541,6 +824,7 @@ mod tests {
             theta_cp: 0.6,
             epsilon: 1e-7,
             one_sided: false,
+            realised_operator: false,
         }
     }
 
@@ -567,7 +851,7 @@ mod tests {
     fn over_packed_column_relaxes_and_conserves_volume() {
         let (g, open, fo) = column(8);
         let st = spec();
-        let mut pk = Packing::new(&g, &open, &fo, [[false; 2]; 3]);
+        let mut pk = Packing::new(&g, &open, &fo, [[false; 2]; 3], false);
         let theta0 = [0.7, 0.65, 0.55, 0.4, 0.1, 0.05, 0.02, 0.01];
         pk.theta_star.copy_from_slice(&theta0);
         let mob = vec![1.0 / 2500.0; 8];
@@ -606,8 +890,8 @@ mod tests {
         let mob = vec![1.0 / 2500.0; 4];
         let mut outlet = [[false; 2]; 3];
         outlet[2][0] = true;
-        let mut wall = Packing::new(&g, &open, &fo, [[false; 2]; 3]);
-        let mut out = Packing::new(&g, &open, &fo, outlet);
+        let mut wall = Packing::new(&g, &open, &fo, [[false; 2]; 3], false);
+        let mut out = Packing::new(&g, &open, &fo, outlet, false);
         for pk in [&mut wall, &mut out] {
             pk.predict(&g, &open, &fo, &tp, &tpf, &us, dt);
             pk.solve(&g, &open, &fo, &mob, dt, &st);
@@ -635,7 +919,7 @@ mod tests {
     fn a_sliver_takes_the_merged_prediction() {
         let (g, mut open, fo) = column(3);
         open[2] = 0.05;
-        let mut pk = Packing::new(&g, &open, &fo, [[false; 2]; 3]);
+        let mut pk = Packing::new(&g, &open, &fo, [[false; 2]; 3], false);
         let tp = [0.6, 0.62, 0.2];
         let zero = [vec![0.0; 3], vec![0.0; 3], vec![0.0; g.nfaces(2)]];
         pk.predict(&g, &open, &fo, &tp, &zero, &zero, 1e-3);
@@ -649,7 +933,7 @@ mod tests {
     fn dilute_cells_are_left_alone() {
         let (g, open, fo) = column(4);
         let st = spec();
-        let mut pk = Packing::new(&g, &open, &fo, [[false; 2]; 3]);
+        let mut pk = Packing::new(&g, &open, &fo, [[false; 2]; 3], false);
         pk.theta_star.copy_from_slice(&[0.05, 0.02, 0.0, 0.01]);
         pk.solve(&g, &open, &fo, &[1e-3; 4], 1e-3, &st);
         assert_eq!(pk.last_newton, 0);
@@ -660,7 +944,7 @@ mod tests {
     #[test]
     fn prediction_is_conservative() {
         let (g, open, fo) = column(4);
-        let mut pk = Packing::new(&g, &open, &fo, [[false; 2]; 3]);
+        let mut pk = Packing::new(&g, &open, &fo, [[false; 2]; 3], false);
         let tp = [0.5, 0.5, 0.2, 0.0];
         let mut tpf = [vec![0.0; 4], vec![0.0; 4], vec![0.0; g.nfaces(2)]];
         let mut us = tpf.clone();

@@ -158,6 +158,7 @@ pub fn hc_stress(ps: f64, beta: f64, theta_cp: f64) -> StressSpec {
         theta_cp,
         epsilon: 1e-7,
         one_sided: false,
+        realised_operator: false,
     }
 }
 
