@@ -238,13 +238,7 @@ impl Simulation {
         self.refresh_open_fractions();
         if self.packing.is_some() {
             // The links follow the open fractions, which gates may have changed.
-            let mut p = super::packing::Packing::new(
-                &self.grid,
-                &self.geo.cell_open,
-                &self.geo.face_open,
-                self.geo.parcel_outlets(),
-                self.scene.stress.is_some_and(|s| s.realised_operator),
-            );
+            let mut p = self.new_packing();
             p.restore_state(r)?;
             self.packing = Some(p);
         }

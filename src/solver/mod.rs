@@ -333,13 +333,7 @@ impl Simulation {
             sim.drag_diameter[s] = if *vd > 0.0 { (v / vd).sqrt() } else { 0.0 };
         }
         if scene.stress.is_some() {
-            sim.packing = Some(packing::Packing::new(
-                &sim.grid,
-                &sim.geo.cell_open,
-                &sim.geo.face_open,
-                sim.geo.parcel_outlets(),
-                scene.stress.is_some_and(|s| s.realised_operator),
-            ));
+            sim.packing = Some(sim.new_packing());
         }
         if scene.friction.is_some_and(|f| f.frictional_shear) {
             sim.shear = Some(shear::Shear::new(&sim.grid));
@@ -372,6 +366,23 @@ impl Simulation {
     /// Recomputes what follows from the open fractions (at setup, after a
     /// gate opens, after a restore): the mapping normalisers and, with
     /// friction, the wall area per volume.
+    /// The scene asks for the realised stress operator.
+    fn realised_operator(&self) -> bool {
+        self.scene.stress.is_some_and(|s| s.realised_operator)
+    }
+
+    /// The implicit stress solve for the current open fractions (gates
+    /// change them; the links follow).
+    pub(crate) fn new_packing(&self) -> packing::Packing {
+        packing::Packing::new(
+            &self.grid,
+            &self.geo.cell_open,
+            &self.geo.face_open,
+            self.geo.parcel_outlets(),
+            self.realised_operator(),
+        )
+    }
+
     pub(crate) fn refresh_open_fractions(&mut self) {
         (self.cell_norm, self.face_norm) = init::mapping_norms(&self.grid, &self.geo, self.valid);
         let g = &self.geo;
@@ -1439,13 +1450,7 @@ impl Simulation {
             }
         }
         if self.packing.is_some() {
-            self.packing = Some(packing::Packing::new(
-                &self.grid,
-                &self.geo.cell_open,
-                &self.geo.face_open,
-                self.geo.parcel_outlets(),
-                self.scene.stress.is_some_and(|s| s.realised_operator),
-            ));
+            self.packing = Some(self.new_packing());
         }
         let dt = self.dt;
         self.choose_dt();
@@ -1519,7 +1524,7 @@ impl Simulation {
             // θ*, θ̂, τ, residual, diagonal, preconditioner, five CG vectors, flag; six
             // links (12 B each) and one coefficient per face.
             per_cell += 8 * 11 + 1 + 6 * 12 + 3 * 8;
-            if self.scene.stress.is_some_and(|s| s.realised_operator) {
+            if self.realised_operator() {
                 // Per face (3 per cell): its two cells (8 B), four transverse
                 // neighbours (16 B), T's diagonal, √w and three operator
                 // passes (8 B each); per cell the operator's result.

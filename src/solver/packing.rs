@@ -35,7 +35,7 @@
 //! and θ̂ cannot overshoot because the discrete diffusion is monotone.
 //!
 //! With `[stress] realised_operator` the diffusion operator is the one the
-//! parcels' motion realises (see [`Packing::operator`]): the face fluxes
+//! parcels' motion realises (see [`Realised::apply`]): the face fluxes
 //! weighted over the neighbouring rows across each face, a 27-point
 //! stencil, and each parcel feels its nearer face's gradient along each
 //! axis. It is symmetric positive semi-definite but not an M-matrix
@@ -82,7 +82,7 @@ pub const SMALL_CELL: f64 = 0.2;
 
 /// The transverse weight of the stress operator: the hat-weighted deposit
 /// of a motion that is bilinear across the face gives a row `∫ w_j w_k` =
-/// 1/6 of its neighbours' faces (2/3 its own). See [`Packing::operator`].
+/// 1/6 of its neighbours' faces (2/3 its own). See [`Realised::apply`].
 const TRANSVERSE: f64 = 1.0 / 6.0;
 
 const NONE: u32 = u32::MAX;
@@ -109,6 +109,172 @@ fn jacobi(
         });
 }
 
+/// The data of the realised stress operator (see [`Realised::apply`]).
+#[derive(Debug, Clone)]
+struct Realised {
+    /// Per face (all axes back to back): the low and high cell of a link
+    /// (`NONE` where the face is not one).
+    face_cells: Vec<[u32; 2]>,
+    /// Per face: the faces of the same axis one row away across it, along
+    /// the next and the one after the next axis (low, high, low, high), or
+    /// `NONE` where that face is not a link (a wall, the domain's end).
+    face_nb: Vec<[u32; 4]>,
+    /// Per face: the diagonal entry of the transverse weights `T ⊗ T`.
+    t_diag: Vec<f64>,
+    /// √w_f [1/√Pa] per face (0 off the links), set by each solve.
+    sw: Vec<f64>,
+    /// Scratch: face differences, and their once and twice transversely
+    /// weighted sums.
+    g: Vec<f64>,
+    t1: Vec<f64>,
+    t2: Vec<f64>,
+    /// The operator's result per cell.
+    out: Vec<f64>,
+}
+
+impl Realised {
+    /// The faces' cells, transverse neighbours and `T ⊗ T` diagonals of a
+    /// solve with `links` (`nf` faces at `face_offset`, `nc` cells).
+    fn new(
+        grid: &Grid,
+        links: &[[Option<Link>; 6]],
+        face_offset: [usize; 3],
+        nf: usize,
+        nc: usize,
+    ) -> Self {
+        let mut face_cells = vec![[NONE; 2]; nf];
+        for (c, l) in links.iter().enumerate() {
+            for a in 0..3 {
+                if let Some(h) = l[2 * a + 1] {
+                    face_cells[h.face as usize] = [c as u32, h.cell];
+                }
+            }
+        }
+        let mut face_nb = vec![[NONE; 4]; nf];
+        let mut t_diag = vec![0.0; nf];
+        for a in 0..3 {
+            let d = grid.face_dims(a);
+            for f in 0..grid.nfaces(a) {
+                let gf = face_offset[a] + f;
+                if face_cells[gf][0] == NONE {
+                    continue;
+                }
+                let ijk = grid.face_ijk(a, f);
+                let mut td = 1.0;
+                for (k, b) in [(a + 1) % 3, (a + 2) % 3].into_iter().enumerate() {
+                    let mut t = 1.0 - 2.0 * TRANSVERSE;
+                    for (side, step) in [-1i64, 1].into_iter().enumerate() {
+                        let n = d[b] as i64;
+                        let j = ijk[b] as i64 + step;
+                        let j = if grid.periodic[b] { j.rem_euclid(n) } else { j };
+                        let mut m = ijk;
+                        let nb = if (0..n).contains(&j) {
+                            m[b] = j as usize;
+                            let g = face_offset[a] + grid.face(a, m[0], m[1], m[2]);
+                            (face_cells[g][0] != NONE).then_some(g as u32)
+                        } else {
+                            None
+                        };
+                        match nb {
+                            Some(g) => face_nb[gf][2 * k + side] = g,
+                            // The deposit folds a weight that would fall
+                            // on a wall or outside back onto its own row.
+                            None => t += TRANSVERSE,
+                        }
+                    }
+                    td *= t;
+                }
+                t_diag[gf] = td;
+            }
+        }
+        Realised {
+            face_cells,
+            face_nb,
+            t_diag,
+            sw: vec![0.0; nf],
+            g: vec![0.0; nf],
+            t1: vec![0.0; nf],
+            t2: vec![0.0; nf],
+            out: vec![0.0; nc],
+        }
+    }
+
+    /// The stress operator `(L v)_c`, into `out`: the net solids flux out
+    /// of cell c that the stress field v drives, per unit of Δt² M / h², as
+    /// the parcels realise it. A parcel feels the face gradient of its
+    /// nearer face along each axis, bilinearly weighted across it, and
+    /// deposits its motion with hat weights; for parcels spread evenly this
+    /// is `L = Dᵀ S (T ⊗ T) S D`, with D the face differences, S = √w_f and
+    /// T the transverse weights `[1/6, 2/3, 1/6]` along each of the two
+    /// other axes (folded onto a face's own row at walls and at the
+    /// domain's ends, as the deposit folds them). Symmetric positive
+    /// semi-definite; with T = 1 it is the 7-point diffusion operator. A
+    /// 7-point operator alone asks the parcels for what they cannot
+    /// deliver: they realised a quarter of an isolated excess in one step
+    /// and 6 % of the checkerboard (docs/validation/hopper.md). With
+    /// `mask`, cells that are not unknowns count as v = 0.
+    fn apply(&mut self, links: &[[Option<Link>; 6]], active: &[bool], v: &[f64], mask: bool) {
+        let (fc, sw) = (&self.face_cells, &self.sw);
+        let val = |c: u32| -> f64 {
+            let c = c as usize;
+            if mask && !active[c] {
+                0.0
+            } else {
+                v[c]
+            }
+        };
+        self.g
+            .par_iter_mut()
+            .with_min_len(MIN_LEN)
+            .enumerate()
+            .for_each(|(f, g)| {
+                let [lo, hi] = fc[f];
+                *g = if lo == NONE {
+                    0.0
+                } else {
+                    sw[f] * (val(hi) - val(lo))
+                };
+            });
+        let nb = &self.face_nb;
+        let centre = 1.0 - 2.0 * TRANSVERSE;
+        // One transverse pass: out_f = centre x_f + Σ_side (1/6) x_nb (or x_f, folded).
+        let pass = |x: &[f64], out: &mut [f64], k: usize| {
+            out.par_iter_mut()
+                .with_min_len(MIN_LEN)
+                .enumerate()
+                .for_each(|(f, o)| {
+                    let mut acc = centre * x[f];
+                    for side in 0..2 {
+                        let n = nb[f][2 * k + side];
+                        acc += TRANSVERSE * if n == NONE { x[f] } else { x[n as usize] };
+                    }
+                    *o = acc;
+                });
+        };
+        pass(&self.g, &mut self.t1, 0);
+        pass(&self.t1, &mut self.t2, 1);
+        let t2 = &self.t2;
+        self.out
+            .par_iter_mut()
+            .with_min_len(MIN_LEN)
+            .enumerate()
+            .for_each(|(c, o)| {
+                let mut acc = 0.0;
+                for a in 0..3 {
+                    if let Some(l) = links[c][2 * a] {
+                        let f = l.face as usize;
+                        acc += sw[f] * t2[f];
+                    }
+                    if let Some(l) = links[c][2 * a + 1] {
+                        let f = l.face as usize;
+                        acc -= sw[f] * t2[f];
+                    }
+                }
+                *o = acc;
+            });
+    }
+}
+
 /// Neighbour of a cell across one of its six faces.
 #[derive(Debug, Clone, Copy)]
 struct Link {
@@ -130,24 +296,9 @@ pub struct Packing {
     face_offset: [usize; 3],
     /// Face coefficients w_f [1/Pa], all axes back to back.
     w: Vec<f64>,
-    /// Per face (all axes back to back): the low and high cell of a link
-    /// (`NONE` where the face is not one).
-    face_cells: Vec<[u32; 2]>,
-    /// Per face: the faces of the same axis one row away across it, along
-    /// the next and the one after the next axis (low, high, low, high), or
-    /// `NONE` where that face is not a link (a wall, the domain's end).
-    face_nb: Vec<[u32; 4]>,
-    /// Per face: the diagonal entry of the transverse weights `T ⊗ T`.
-    t_diag: Vec<f64>,
-    /// √w_f [1/√Pa] per face (0 off the links), for the realised operator.
-    sw: Vec<f64>,
-    /// Scratch of the operator: face differences, and their once and twice
-    /// transversely weighted sums.
-    op_g: Vec<f64>,
-    op_t1: Vec<f64>,
-    op_t2: Vec<f64>,
-    /// The operator's result per cell.
-    op_out: Vec<f64>,
+    /// The realised operator's data (`[stress] realised_operator`), if the
+    /// solve uses it.
+    realised: Option<Realised>,
     /// θ* (predicted), θ̂ (iterate) and τ(θ̂).
     pub theta_star: Vec<f64>,
     pub theta: Vec<f64>,
@@ -246,66 +397,14 @@ impl Packing {
             }
         }
         let nf = face_offset[2] + grid.nfaces(2);
-        let onf = if realised { nf } else { 0 };
-        let mut face_cells = vec![[NONE; 2]; onf];
-        for (c, l) in links.iter().enumerate().filter(|_| realised) {
-            for a in 0..3 {
-                if let Some(h) = l[2 * a + 1] {
-                    face_cells[h.face as usize] = [c as u32, h.cell];
-                }
-            }
-        }
-        let mut face_nb = vec![[NONE; 4]; onf];
-        let mut t_diag = vec![0.0; onf];
-        for a in (0..3).filter(|_| realised) {
-            let d = grid.face_dims(a);
-            for f in 0..grid.nfaces(a) {
-                let gf = face_offset[a] + f;
-                if face_cells[gf][0] == NONE {
-                    continue;
-                }
-                let ijk = grid.face_ijk(a, f);
-                let mut td = 1.0;
-                for (k, b) in [(a + 1) % 3, (a + 2) % 3].into_iter().enumerate() {
-                    let mut t = 1.0 - 2.0 * TRANSVERSE;
-                    for (side, step) in [-1i64, 1].into_iter().enumerate() {
-                        let n = d[b] as i64;
-                        let j = ijk[b] as i64 + step;
-                        let j = if grid.periodic[b] { j.rem_euclid(n) } else { j };
-                        let mut m = ijk;
-                        let nb = if (0..n).contains(&j) {
-                            m[b] = j as usize;
-                            let g = face_offset[a] + grid.face(a, m[0], m[1], m[2]);
-                            (face_cells[g][0] != NONE).then_some(g as u32)
-                        } else {
-                            None
-                        };
-                        match nb {
-                            Some(g) => face_nb[gf][2 * k + side] = g,
-                            // The deposit folds a weight that would fall
-                            // on a wall or outside back onto its own row.
-                            None => t += TRANSVERSE,
-                        }
-                    }
-                    td *= t;
-                }
-                t_diag[gf] = td;
-            }
-        }
+        let realised = realised.then(|| Realised::new(grid, &links, face_offset, nf, nc));
         Packing {
             links,
             outlets,
             ghost_w: vec![0.0; nc],
             face_offset,
             w: vec![0.0; nf],
-            face_cells,
-            face_nb,
-            t_diag,
-            sw: vec![0.0; onf],
-            op_g: vec![0.0; onf],
-            op_t1: vec![0.0; onf],
-            op_t2: vec![0.0; onf],
-            op_out: vec![0.0; if realised { nc } else { 0 }],
+            realised,
             theta_star: vec![0.0; nc],
             theta: vec![0.0; nc],
             tau: vec![0.0; nc],
@@ -441,15 +540,11 @@ impl Packing {
                 }
             }
         }
-        assert!(
-            !st.realised_operator || self.face_cells.len() == self.w.len(),
-            "the realised operator needs a Packing built for it"
-        );
-        if st.realised_operator {
-            self.sw
+        if let Some(op) = self.realised.as_mut() {
+            op.sw
                 .par_iter_mut()
                 .zip(self.w.par_iter())
-                .zip(self.face_cells.par_iter())
+                .zip(op.face_cells.par_iter())
                 .for_each(|((s, w), fc)| *s = if fc[0] == NONE { 0.0 } else { w.sqrt() });
         }
         {
@@ -473,7 +568,7 @@ impl Packing {
         }
         for it in 1..=NEWTON_MAX_ITERATIONS {
             // Residual and the Jacobian's diagonal term open/τ'.
-            let worst = self.residual(cell_open, st.realised_operator);
+            let worst = self.residual(cell_open);
             self.last_residual = worst;
             if worst <= NEWTON_TOLERANCE {
                 break;
@@ -489,11 +584,7 @@ impl Packing {
                     };
                 });
             }
-            self.last_cg += if st.realised_operator {
-                self.cg_realised()
-            } else {
-                self.cg()
-            };
+            self.last_cg += self.cg();
             // Update τ, then θ = θ(τ).
             let (x, tau, theta, active) = (&self.x, &mut self.tau, &mut self.theta, &self.active);
             tau.par_iter_mut()
@@ -510,148 +601,6 @@ impl Packing {
         }
     }
 
-    /// The stress operator `(L v)_c`, into `op_out`: the net solids flux out
-    /// of cell c that the stress field v drives, per unit of Δt² M / h², as
-    /// the parcels realise it. A parcel feels the face gradient of its
-    /// nearer face along each axis, bilinearly weighted across it, and
-    /// deposits its motion with hat weights; for parcels spread evenly this
-    /// is `L = Dᵀ S (T ⊗ T) S D`, with D the face differences, S = √w_f and
-    /// T the transverse weights `[1/6, 2/3, 1/6]` along each of the two
-    /// other axes (folded onto a face's own row at walls and at the
-    /// domain's ends, as the deposit folds them). Symmetric positive
-    /// semi-definite; with T = 1 it is the 7-point diffusion operator. A
-    /// 7-point operator alone asks the parcels for what they cannot
-    /// deliver: they realised a quarter of an isolated excess in one step
-    /// and 6 % of the checkerboard (docs/validation/hopper.md). With
-    /// `mask`, cells that are not unknowns count as v = 0.
-    fn operator(&mut self, v: &[f64], mask: bool) {
-        let (fc, sw, active) = (&self.face_cells, &self.sw, &self.active);
-        let val = |c: u32| -> f64 {
-            let c = c as usize;
-            if mask && !active[c] {
-                0.0
-            } else {
-                v[c]
-            }
-        };
-        self.op_g
-            .par_iter_mut()
-            .with_min_len(MIN_LEN)
-            .enumerate()
-            .for_each(|(f, g)| {
-                let [lo, hi] = fc[f];
-                *g = if lo == NONE {
-                    0.0
-                } else {
-                    sw[f] * (val(hi) - val(lo))
-                };
-            });
-        let nb = &self.face_nb;
-        let centre = 1.0 - 2.0 * TRANSVERSE;
-        // One transverse pass: out_f = centre x_f + Σ_side (1/6) x_nb (or x_f, folded).
-        let pass = |x: &[f64], out: &mut [f64], k: usize| {
-            out.par_iter_mut()
-                .with_min_len(MIN_LEN)
-                .enumerate()
-                .for_each(|(f, o)| {
-                    let mut acc = centre * x[f];
-                    for side in 0..2 {
-                        let n = nb[f][2 * k + side];
-                        acc += TRANSVERSE * if n == NONE { x[f] } else { x[n as usize] };
-                    }
-                    *o = acc;
-                });
-        };
-        pass(&self.op_g, &mut self.op_t1, 0);
-        pass(&self.op_t1, &mut self.op_t2, 1);
-        self.op_t2
-            .par_iter_mut()
-            .with_min_len(MIN_LEN)
-            .zip(sw.par_iter())
-            .for_each(|(t, s)| *t *= s);
-        let (links, t2) = (&self.links, &self.op_t2);
-        self.op_out
-            .par_iter_mut()
-            .with_min_len(MIN_LEN)
-            .enumerate()
-            .for_each(|(c, o)| {
-                let mut acc = 0.0;
-                for a in 0..3 {
-                    if let Some(l) = links[c][2 * a] {
-                        acc += t2[l.face as usize];
-                    }
-                    if let Some(l) = links[c][2 * a + 1] {
-                        acc -= t2[l.face as usize];
-                    }
-                }
-                *o = acc;
-            });
-    }
-
-    /// [`Packing::cg`] with the realised operator: Jacobi-PCG for
-    /// (diag + ghost + L) x = −res over the active cells
-    /// (x = 0 on the others); returns the iterations. `res` is negated in
-    /// place to serve as the right-hand side (the next Newton iteration
-    /// computes it afresh).
-    fn cg_realised(&mut self) -> usize {
-        {
-            let (links, sw, td, diag, gw) = (
-                &self.links,
-                &self.sw,
-                &self.t_diag,
-                &self.diag,
-                &self.ghost_w,
-            );
-            jacobi(&mut self.inv_pre, links, diag, gw, |f| {
-                td[f] * sw[f] * sw[f]
-            });
-        }
-        self.res
-            .par_iter_mut()
-            .with_min_len(MIN_LEN)
-            .for_each(|f| *f = -*f);
-        let res = std::mem::take(&mut self.res);
-        let mut x = std::mem::take(&mut self.x);
-        let mut work = std::mem::replace(&mut self.pcg, PcgWork::new(0));
-        let out = {
-            let me = std::cell::RefCell::new(&mut *self);
-            pcg(
-                |s, q| {
-                    let mut me = me.borrow_mut();
-                    me.operator(s, true);
-                    let (lt, diag, gw, active) = (&me.op_out, &me.diag, &me.ghost_w, &me.active);
-                    q.par_iter_mut()
-                        .with_min_len(MIN_LEN)
-                        .enumerate()
-                        .for_each(|(c, y)| {
-                            *y = if active[c] {
-                                (diag[c] + gw[c]) * s[c] + lt[c]
-                            } else {
-                                0.0
-                            };
-                        });
-                },
-                |r, z| {
-                    let me = me.borrow();
-                    let inv = &me.inv_pre;
-                    z.par_iter_mut()
-                        .with_min_len(MIN_LEN)
-                        .enumerate()
-                        .for_each(|(c, z)| *z = r[c] * inv[c])
-                },
-                &res,
-                &mut x,
-                &mut work,
-                CG_TOLERANCE,
-                CG_MAX_ITERATIONS,
-            )
-        };
-        self.res = res;
-        self.x = x;
-        self.pcg = work;
-        out.iterations
-    }
-
     /// max |F_c| / open_c over the cells, of `res`.
     fn worst_residual(&self, cell_open: &[f64]) -> f64 {
         self.res
@@ -662,15 +611,13 @@ impl Packing {
     }
 
     /// F_c = open_c (θ̂_c − θ*_c) + ghost_c τ_c + Σ w (τ_c − τ_nb) on active
-    /// cells, into `res` (zero elsewhere); with `realised`, the realised
-    /// operator's (L τ)_c in place of the sum. Returns max |F_c| / open_c.
-    fn residual(&mut self, cell_open: &[f64], realised: bool) -> f64 {
-        if realised {
-            let tau = std::mem::take(&mut self.tau);
-            self.operator(&tau, false);
-            self.tau = tau;
+    /// cells, into `res` (zero elsewhere); with the realised operator its
+    /// (L τ)_c in place of the sum. Returns max |F_c| / open_c.
+    fn residual(&mut self, cell_open: &[f64]) -> f64 {
+        if let Some(op) = self.realised.as_mut() {
+            op.apply(&self.links, &self.active, &self.tau, false);
         }
-        let lt = &self.op_out;
+        let lt = self.realised.as_ref().map(|op| &op.out);
         let (links, w, tau, theta, ts, active) = (
             &self.links,
             &self.w,
@@ -686,7 +633,7 @@ impl Packing {
                 return;
             }
             let mut f = cell_open[c] * (theta[c] - ts[c]) + gw[c] * tau[c];
-            if realised {
+            if let Some(lt) = lt {
                 f += lt[c];
             } else {
                 for l in links[c].iter().flatten() {
@@ -726,20 +673,43 @@ impl Packing {
             });
     }
 
-    /// Jacobi-PCG for (diag + L) x = −res; returns the iterations. `res`
-    /// is negated in place to serve as the right-hand side (the next Newton
-    /// iteration computes it afresh).
+    /// Jacobi-PCG for (diag + ghost + L) x = −res (L the 7-point or the
+    /// realised operator); returns the iterations. `res` is negated in place
+    /// to serve as the right-hand side (the next Newton iteration computes
+    /// it afresh).
     fn cg(&mut self) -> usize {
         let (links, w, diag, active) = (&self.links, &self.w, &self.diag, &self.active);
         let gw = &self.ghost_w;
-        jacobi(&mut self.inv_pre, links, diag, gw, |f| w[f]);
+        match &self.realised {
+            Some(op) => jacobi(&mut self.inv_pre, links, diag, gw, |f| {
+                op.t_diag[f] * op.sw[f] * op.sw[f]
+            }),
+            None => jacobi(&mut self.inv_pre, links, diag, gw, |f| w[f]),
+        }
         self.res
             .par_iter_mut()
             .with_min_len(MIN_LEN)
             .for_each(|f| *f = -*f);
         let inv = &self.inv_pre;
+        let mut realised = self.realised.as_mut();
         let out = pcg(
-            |s, q| Self::apply(links, w, gw, diag, active, s, q),
+            |s, q| match realised.as_deref_mut() {
+                Some(op) => {
+                    op.apply(links, active, s, true);
+                    let lt = &op.out;
+                    q.par_iter_mut()
+                        .with_min_len(MIN_LEN)
+                        .enumerate()
+                        .for_each(|(c, y)| {
+                            *y = if active[c] {
+                                (diag[c] + gw[c]) * s[c] + lt[c]
+                            } else {
+                                0.0
+                            };
+                        });
+                }
+                None => Self::apply(links, w, gw, diag, active, s, q),
+            },
             |r, z| {
                 z.par_iter_mut()
                     .with_min_len(MIN_LEN)
@@ -769,14 +739,7 @@ impl Packing {
             ghost_w: _,
             face_offset: _,
             w: _,
-            face_cells: _,
-            face_nb: _,
-            t_diag: _,
-            sw: _,
-            op_g: _,
-            op_t1: _,
-            op_t2: _,
-            op_out: _,
+            realised: _,
             theta_star,
             theta,
             tau,
