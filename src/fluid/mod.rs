@@ -674,13 +674,39 @@ impl Fluid {
     fn apply_operator(&self, grid: &Grid, x: &[f64], y: &mut [f64]) {
         let kf = &self.kf;
         let bc = self.bc;
-        let (nx, ny) = (grid.n[0], grid.n[1]);
+        let (nx, ny, nz) = (grid.n[0], grid.n[1], grid.n[2]);
+        let plane = nx * ny;
+        let [kx, ky, kz] = [&kf[0], &kf[1], &kf[2]];
         y.par_chunks_mut(nx)
             .with_min_len((MIN_LEN / nx).max(1))
             .enumerate()
             .for_each(|(row, yr)| {
                 let (j, k) = (row % ny, row / ny);
+                // A row away from every boundary across x: its cells
+                // 1..nx−1 have all six neighbours in the grid, and the sum
+                // below is the general one's, term for term (the same bits)
+                // without its per-face boundary tests.
+                let inner = j > 0 && j + 1 < ny && k > 0 && k + 1 < nz && nx >= 3;
+                if inner {
+                    let fx = (nx + 1) * row;
+                    let fy = nx * (j + (ny + 1) * k);
+                    for i in 1..nx - 1 {
+                        let c = row * nx + i;
+                        let xc = x[c];
+                        let mut acc = 0.0;
+                        acc += kx[fx + i] * (xc - x[c - 1]);
+                        acc += kx[fx + i + 1] * (xc - x[c + 1]);
+                        acc += ky[fy + i] * (xc - x[c - nx]);
+                        acc += ky[fy + i + nx] * (xc - x[c + nx]);
+                        acc += kz[c] * (xc - x[c - plane]);
+                        acc += kz[c + plane] * (xc - x[c + plane]);
+                        yr[i] = acc;
+                    }
+                }
                 for (i, yc) in yr.iter_mut().enumerate() {
+                    if inner && i > 0 && i + 1 < nx {
+                        continue;
+                    }
                     let c = row * nx + i;
                     let ijk = [i, j, k];
                     let xc = x[c];
