@@ -3,11 +3,27 @@
 
 use crate::scene::StressSpec;
 
+/// `tp^β`: repeated multiplication when β is a small whole number (every
+/// case here has β = 3), the libm power otherwise. The products differ from
+/// `powf` by at most a couple of ulps; the power was a fifth of the CI
+/// hopper's run time (the packing solve evaluates τ a few times per cell and
+/// Newton iteration, in [`inverse`] most of all).
+#[inline(always)]
+fn power(tp: f64, beta: f64) -> f64 {
+    if beta == 3.0 {
+        tp * tp * tp
+    } else if beta == beta.trunc() && beta.abs() <= 16.0 {
+        tp.powi(beta as i32)
+    } else {
+        tp.powf(beta)
+    }
+}
+
 /// Particle normal stress τp [Pa] at solids fraction `theta_p`.
 #[inline]
 pub fn stress(s: &StressSpec, theta_p: f64) -> f64 {
     let tp = theta_p.clamp(0.0, 1.0 - 1e-12);
-    s.ps * tp.powf(s.beta) / (s.theta_cp - tp).max(s.epsilon * (1.0 - tp))
+    s.ps * power(tp, s.beta) / (s.theta_cp - tp).max(s.epsilon * (1.0 - tp))
 }
 
 /// dτp/dθp [Pa] (analytic, on the branch below close pack; on the floor
@@ -15,7 +31,7 @@ pub fn stress(s: &StressSpec, theta_p: f64) -> f64 {
 #[inline]
 pub fn stress_derivative(s: &StressSpec, theta_p: f64) -> f64 {
     let tp = theta_p.clamp(1e-12, 1.0 - 1e-12);
-    derivative_from(s, tp, s.ps * tp.powf(s.beta))
+    derivative_from(s, tp, s.ps * power(tp, s.beta))
 }
 
 /// dτp/dθp at a clamped `tp` from its numerator `num` = Ps tp^β.
@@ -39,7 +55,7 @@ fn stress_and_derivative(s: &StressSpec, theta_p: f64) -> (f64, f64) {
     if tp < 1e-12 {
         return (stress(s, theta_p), stress_derivative(s, theta_p));
     }
-    let num = s.ps * tp.powf(s.beta);
+    let num = s.ps * power(tp, s.beta);
     let den = (s.theta_cp - tp).max(s.epsilon * (1.0 - tp));
     (num / den, derivative_from(s, tp, num))
 }
@@ -154,6 +170,15 @@ pub(crate) mod tests {
             }
         }
         assert_eq!(inverse(&s, 0.0, 0.4), 0.0);
+    }
+
+    #[test]
+    fn whole_powers_match_the_libm_power() {
+        for beta in [1.0, 2.0, 3.0, 4.0, 7.0, 2.5, 3.3] {
+            for tp in [1e-6, 0.01, 0.3, 0.59, 0.6, 0.9, 1.0] {
+                approx::assert_relative_eq!(power(tp, beta), tp.powf(beta), max_relative = 1e-15);
+            }
+        }
     }
 
     #[test]
