@@ -28,7 +28,9 @@ pub enum Lattice {
 /// The 8 nodes and weights of a parcel on one lattice.
 #[derive(Debug, Clone, Copy)]
 pub struct Stencil {
-    pub idx: [usize; 8],
+    /// Node indices (u32: half the bytes of a stencil's indices; a lattice
+    /// has fewer than 2³² nodes, checked by [`Mapper::new`]).
+    pub idx: [u32; 8],
     pub w: [f64; 8],
 }
 
@@ -86,7 +88,18 @@ fn axis_weights(
     periodic: bool,
     ends: [bool; 2],
 ) -> ([usize; 2], [f64; 2]) {
-    let (i0, f) = floor_frac(s);
+    axis_weights_at(floor_frac(s), n, centred, periodic, ends)
+}
+
+/// [`axis_weights`] from `floor_frac(s)`.
+#[inline(always)]
+fn axis_weights_at(
+    (i0, f): (i64, f64),
+    n: usize,
+    centred: bool,
+    periodic: bool,
+    ends: [bool; 2],
+) -> ([usize; 2], [f64; 2]) {
     let mut idx = [i0, i0 + 1];
     let mut w = [1.0 - f, f];
     let n = n as i64;
@@ -138,6 +151,12 @@ impl<'a> Mapper<'a> {
         cell_open: &'a [f64],
         face_open: [&'a [f64]; 3],
     ) -> Self {
+        // Stencil indices are u32; the largest lattice is a face lattice.
+        let largest = (0..3).map(|a| grid.nfaces(a)).max().unwrap_or(0);
+        assert!(
+            largest < u32::MAX as usize,
+            "a lattice of {largest} nodes does not fit the stencils' u32 indices"
+        );
         Mapper {
             grid,
             valid,
@@ -196,14 +215,18 @@ impl<'a> Mapper<'a> {
             cell: 0,
         };
         let mut inside = true;
-        let mut stride = 1;
+        let mut stride: usize = 1;
         for a in 0..3 {
             let s = (x[a] - g.origin[a]) * self.inv_h[a];
             let (n, per, ends) = (g.n[a], g.periodic[a], self.valid.ends[a]);
-            ax.face[a] = axis_weights(s - 0.0, n, false, per, ends);
+            // `s − 0.0` is `s` (and −0.0 for −0.0, which floors alike).
+            let fl = floor_frac(s);
+            ax.face[a] = axis_weights_at(fl, n, false, per, ends);
             ax.centred[a] = axis_weights(s - 0.5, n, true, per, ends);
             inside &= s >= 0.0 && s < n as f64;
-            ax.cell += stride * (s as usize);
+            // Inside, ⌊s⌋ is the cell's index along the axis (as `s as
+            // usize` would give, without its saturating conversion).
+            ax.cell = ax.cell.wrapping_add(stride.wrapping_mul(fl.0 as usize));
             stride *= n;
         }
         if !inside {
@@ -248,6 +271,7 @@ impl<'a> Mapper<'a> {
             ixy[q] = ax_idx[0][qi] + dims[0] * ax_idx[1][qj];
         }
         let plane = dims[0] * dims[1];
+        let iz = [plane * ax_idx[2][0], plane * ax_idx[2][1]];
         let mut sum = 0.0;
         if self.open_block.get(ax.cell).copied().unwrap_or(false) {
             // Every reachable node open: the weights are a product of 1-D
@@ -255,14 +279,14 @@ impl<'a> Mapper<'a> {
             // round-off and no renormalisation is needed.
             for q in 0..8 {
                 st.w[q] = wxy[q & 3] * ax_w[2][q >> 2];
-                st.idx[q] = ixy[q & 3] + plane * ax_idx[2][q >> 2];
+                st.idx[q] = (ixy[q & 3] + iz[q >> 2]) as u32;
             }
             return st;
         } else {
             for q in 0..8 {
-                let id = ixy[q & 3] + plane * ax_idx[2][q >> 2];
+                let id = ixy[q & 3] + iz[q >> 2];
                 let w = wxy[q & 3] * ax_w[2][q >> 2] * open[id];
-                st.idx[q] = id;
+                st.idx[q] = id as u32;
                 st.w[q] = w;
                 sum += w;
             }
@@ -327,7 +351,7 @@ impl Stencil {
     pub fn gather(&self, field: &[f64]) -> f64 {
         let mut v = 0.0;
         for q in 0..8 {
-            v += self.w[q] * field[self.idx[q]];
+            v += self.w[q] * field[self.idx[q] as usize];
         }
         v
     }
@@ -407,7 +431,7 @@ pub fn open_blocks(
 pub const CHUNKS: usize = 4;
 
 /// One lattice of a [`Deposit`]: `len` nodes, at most `nq` quantities,
-/// at `offset` in each chunk buffer (quantity-major).
+/// at `offset` in each chunk buffer (node-major: the quantities of a node side by side, as many as a deposit writes).
 #[derive(Debug, Clone, Copy, Default)]
 struct Segment {
     len: usize,
@@ -535,13 +559,12 @@ impl Deposit {
                             continue;
                         }
                         let b = &mut buf[sg.offset..sg.offset + nq * sg.len];
-                        for q in 0..8 {
-                            let w = st.w[q];
-                            if w != 0.0 {
-                                for (j, v) in vals[..nq].iter().enumerate() {
-                                    b[j * sg.len + st.idx[q]] += w * v;
-                                }
-                            }
+                        match nq {
+                            1 => scatter::<1>(b, st, &vals),
+                            2 => scatter::<2>(b, st, &vals),
+                            3 => scatter::<3>(b, st, &vals),
+                            5 => scatter::<5>(b, st, &vals),
+                            _ => scatter_any(b, st, &vals[..nq]),
                         }
                     }
                 }
@@ -549,15 +572,48 @@ impl Deposit {
         let bufs = &self.bufs;
         for (k, o) in out.into_iter().enumerate() {
             let sg = segs[k];
+            let nq = nqs[k];
             for (j, o) in o.iter_mut().enumerate() {
-                let base = sg.offset + j * sg.len;
+                let base = sg.offset + j;
                 o.par_iter_mut().enumerate().for_each(|(i, v)| {
                     let mut s = 0.0;
                     for b in bufs.iter() {
-                        s += b[base + i];
+                        s += b[base + i * nq];
                     }
                     *v = s;
                 });
+            }
+        }
+    }
+}
+
+/// Adds `w · vals[j]` to quantity `j` of each node of `st` in the
+/// node-major buffer `b` (a node's `N` quantities side by side), skipping
+/// zero weights; `N` known at compile time.
+#[inline(always)]
+fn scatter<const N: usize>(b: &mut [f64], st: &Stencil, vals: &[f64; 16]) {
+    for q in 0..8 {
+        let w = st.w[q];
+        if w != 0.0 {
+            let at = st.idx[q] as usize * N;
+            let node: &mut [f64; N] = (&mut b[at..at + N]).try_into().unwrap();
+            for j in 0..N {
+                node[j] += w * vals[j];
+            }
+        }
+    }
+}
+
+/// [`scatter`] for any number of quantities.
+#[inline(always)]
+fn scatter_any(b: &mut [f64], st: &Stencil, vals: &[f64]) {
+    let nq = vals.len();
+    for q in 0..8 {
+        let w = st.w[q];
+        if w != 0.0 {
+            let at = st.idx[q] as usize * nq;
+            for (d, v) in b[at..at + nq].iter_mut().zip(vals) {
+                *d += w * v;
             }
         }
     }

@@ -252,12 +252,12 @@ pub fn mapping_norms(
             }
             let st = m.stencil(Lattice::Cell, x);
             for k in 0..8 {
-                acc_cell[st.idx[k]] += st.w[k] * dv;
+                acc_cell[st.idx[k] as usize] += st.w[k] * dv;
             }
             for (a, acc) in acc_face.iter_mut().enumerate() {
                 let st = m.stencil(Lattice::Face(a), x);
                 for k in 0..8 {
-                    acc[st.idx[k]] += st.w[k] * dv;
+                    acc[st.idx[k] as usize] += st.w[k] * dv;
                 }
             }
         }

@@ -123,14 +123,14 @@ fn mapper<'a>(
     valid: FaceValidity,
     open_block: &'a [bool],
 ) -> Mapper<'a> {
-    Mapper {
+    let mut m = Mapper::new(
         grid,
         valid,
-        cell_open: &geo.cell_open,
-        face_open: [&geo.face_open[0], &geo.face_open[1], &geo.face_open[2]],
-        open_block,
-        inv_h: grid.h.map(|h| 1.0 / h),
-    }
+        &geo.cell_open,
+        [&geo.face_open[0], &geo.face_open[1], &geo.face_open[2]],
+    );
+    m.open_block = open_block;
+    m
 }
 
 /// The simulation state and everything its step needs.
@@ -844,8 +844,8 @@ impl Simulation {
                     for (a, st) in sts[..3].iter().enumerate() {
                         let (mut u, mut gpa) = (0.0, 0.0);
                         for q in 0..8 {
-                            u += st.w[q] * f.u[a][st.idx[q]];
-                            gpa += st.w[q] * f.grad_p[a][st.idx[q]];
+                            u += st.w[q] * f.u[a][st.idx[q] as usize];
+                            gpa += st.w[q] * f.grad_p[a][st.idx[q] as usize];
                         }
                         uf[a] = u;
                         gp[a] = gpa;
@@ -1184,7 +1184,7 @@ impl Simulation {
                         for (a, st) in sts.iter().enumerate() {
                             let (mut dg, mut u) = (0.0, 0.0);
                             for q in 0..8 {
-                                let k = st.idx[q];
+                                let k = st.idx[q] as usize;
                                 dg += st.w[q] * (f.grad_p[a][k] - f.grad_p_old[a][k]);
                                 u += st.w[q] * f.u[a][k];
                             }
