@@ -47,31 +47,34 @@ fn derivative_from(s: &StressSpec, tp: f64, num: f64) -> f64 {
     }
 }
 
-/// [`stress`] and [`stress_derivative`] at once, with one power where both
-/// clamp `theta_p` alike (the same bits as the two calls).
-#[inline]
-fn stress_and_derivative(s: &StressSpec, theta_p: f64) -> (f64, f64) {
-    let tp = theta_p.clamp(0.0, 1.0 - 1e-12);
-    if tp < 1e-12 {
-        return (stress(s, theta_p), stress_derivative(s, theta_p));
-    }
-    let num = s.ps * power(tp, s.beta);
-    let den = (s.theta_cp - tp).max(s.epsilon * (1.0 - tp));
-    (num / den, derivative_from(s, tp, num))
-}
-
 /// The solids fraction at which the stress is `tau` [Pa] (the inverse of
-/// [`stress`], which is continuous and strictly increasing on [0, 1)):
-/// safeguarded Newton from `guess`, bisection when a step leaves the bracket.
+/// [`stress`], which is continuous and strictly increasing on [0, 1)).
+///
+/// On each branch of the denominator `den(θ) = a0 − a1 θ` (`θcp − θ`, or
+/// the floor `ε (1 − θ)` from `θs = (θcp − ε)/(1 − ε)` up) the root is that
+/// of `g(θ) = Ps θ^β − τ den(θ)`, increasing and convex for β ≥ 1 and free of
+/// the pole: Newton's method on it from `guess`, safeguarded by bisection
+/// within the branch's bracket, converges in a few steps with one division
+/// each (Newton on `τ(θ) − τ` itself, as before, needed several divisions
+/// per step and more steps near close pack).
 pub fn inverse(s: &StressSpec, tau: f64, guess: f64) -> f64 {
     if tau <= 0.0 {
         return 0.0;
     }
-    let (mut lo, mut hi) = (0.0f64, 1.0 - 1e-12);
-    let mut x = guess.clamp(1e-12, hi);
+    let top = 1.0 - 1e-12;
+    let ts = ((s.theta_cp - s.epsilon) / (1.0 - s.epsilon)).clamp(0.0, top);
+    let (mut lo, mut hi, a0, a1) = if tau <= stress(s, ts) {
+        (0.0f64, ts, s.theta_cp, 1.0)
+    } else {
+        if tau >= stress(s, top) {
+            return top;
+        }
+        (ts, top, s.epsilon, s.epsilon)
+    };
+    let mut x = guess.clamp(lo, hi);
     for _ in 0..100 {
-        let (t, d) = stress_and_derivative(s, x);
-        let f = t - tau;
+        let p = s.ps * power(x, s.beta);
+        let f = p - tau * (a0 - a1 * x);
         if f == 0.0 {
             return x;
         }
@@ -80,6 +83,8 @@ pub fn inverse(s: &StressSpec, tau: f64, guess: f64) -> f64 {
         } else {
             lo = x;
         }
+        // g' = β Ps θ^(β−1) + τ a1 (β Ps θ^β / θ; at θ = 0 the τ term alone).
+        let d = if x > 0.0 { s.beta * p / x } else { 0.0 } + tau * a1;
         let mut xn = x - f / d;
         if !(xn > lo && xn < hi) {
             xn = 0.5 * (lo + hi);
@@ -134,42 +139,20 @@ pub(crate) mod tests {
         }
     }
 
-    /// The fused evaluation is the two separate ones, to the bit, on both
-    /// branches and at the clamps.
-    #[test]
-    fn fused_evaluation_is_bitwise_the_separate_ones() {
-        let s = spec();
-        for tp in [
-            0.0,
-            1e-13,
-            1e-12,
-            1e-4,
-            0.3,
-            0.55,
-            0.599,
-            0.6,
-            0.65,
-            0.9,
-            1.0 - 1e-13,
-            1.0,
-        ] {
-            let (t, d) = stress_and_derivative(&s, tp);
-            assert_eq!(t.to_bits(), stress(&s, tp).to_bits(), "{tp}");
-            assert_eq!(d.to_bits(), stress_derivative(&s, tp).to_bits(), "{tp}");
-        }
-    }
-
     #[test]
     fn inverse_recovers_the_fraction_on_both_branches() {
-        let s = spec();
-        for tp in [1e-4, 0.05, 0.3, 0.55, 0.599, 0.59999, 0.6, 0.65, 0.9] {
-            let tau = stress(&s, tp);
-            for guess in [0.0, 0.3, tp, 0.62, 0.99] {
-                let back = inverse(&s, tau, guess);
-                approx::assert_relative_eq!(stress(&s, back), tau, max_relative = 1e-9);
+        for beta in [3.0, 2.0, 2.5] {
+            let s = StressSpec { beta, ..spec() };
+            for tp in [1e-4, 0.05, 0.3, 0.55, 0.599, 0.59999, 0.6, 0.65, 0.9] {
+                let tau = stress(&s, tp);
+                for guess in [0.0, 0.3, tp, 0.62, 0.99] {
+                    let back = inverse(&s, tau, guess);
+                    approx::assert_relative_eq!(stress(&s, back), tau, max_relative = 1e-9);
+                    approx::assert_relative_eq!(back, tp, max_relative = 1e-9);
+                }
             }
         }
-        assert_eq!(inverse(&s, 0.0, 0.4), 0.0);
+        assert_eq!(inverse(&spec(), 0.0, 0.4), 0.0);
     }
 
     #[test]
