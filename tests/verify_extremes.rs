@@ -642,6 +642,12 @@ fn grid_one_or_two_cells_thick() {
 /// limits that set the steps (in order of first appearance) and, per step,
 /// the largest distance a parcel moved, in cells.
 fn dt_far_above_stable() -> (Simulation, Vec<DtLimit>, Vec<f64>) {
+    dt_far_above_stable_seeded(None)
+}
+
+/// [`dt_far_above_stable`] with the random fill drawn from `seed` (None: the
+/// common scene's seed).
+fn dt_far_above_stable_seeded(seed: Option<u64>) -> (Simulation, Vec<DtLimit>, Vec<f64>) {
     let (l, n) = ([0.02, 0.02, 0.04], [4, 4, 8]);
     let mut s = base_scene(l, n, Some(liquid(998.0, 1e-3)));
     s.species = vec![species("glass", 2500.0, 500e-6)];
@@ -649,6 +655,9 @@ fn dt_far_above_stable() -> (Simulation, Vec<DtLimit>, Vec<f64>) {
     s.fills = vec![column_fill(l[0], 0.03, 0.1, Placement::Random, 8.0)];
     s.time.max_dt = 100.0;
     s.time.end = 10.0;
+    if let Some(seed) = seed {
+        s.seed = seed;
+    }
     let mut sim = Simulation::new(&s).unwrap();
     let h = 0.005;
     // At rest the parcel CFL limit holds for the speed gravity gives within
@@ -736,6 +745,24 @@ fn requested_dt_far_above_the_stable_one_moves_no_parcel_more_than_a_cell() {
     let (_, _, moved) = dt_far_above_stable();
     let worst = moved.iter().cloned().fold(0.0, f64::max);
     assert!(worst < 1.0, "a parcel moved {worst} cells in one step");
+}
+
+/// The same bound over other random fills of the same scene (seeds 1–9):
+/// the parcel CFL limit takes the step before's forces, and nothing bounds
+/// how much the stress changes from one step to the next.
+#[test]
+#[ignore = "KNOWN FAILURE (issue 7): 3 of 9 seeds move a parcel more than a cell in a step (2026-12-20: seeds 1-9 give 0.66, 1.04, 0.58, 0.50, 1.26, 1.08, 0.60 (seed 7, the test above), 0.70, 0.69 cells). The parcels that jump are on the floor of the settled bed, at rest (~1 mm/s) before a step of 0.11-0.15 s and at 2-4 cm/s upward after it: the implicit stress kicks them up within a step whose length the parcel CFL limit chose for the forces of the step before"]
+fn requested_dt_far_above_the_stable_one_moves_no_parcel_more_than_a_cell_for_any_fill() {
+    let mut worst = Vec::new();
+    for seed in 1..=9 {
+        let (_, _, moved) = dt_far_above_stable_seeded(Some(seed));
+        worst.push(moved.iter().cloned().fold(0.0, f64::max));
+    }
+    eprintln!("largest move per seed 1-9 [cells]: {worst:.2?}");
+    assert!(
+        worst.iter().all(|w| *w < 1.0),
+        "largest moves per seed 1-9: {worst:.2?} cells"
+    );
 }
 
 // ---------------------------------------------------------------------------
