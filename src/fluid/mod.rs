@@ -677,6 +677,14 @@ impl Fluid {
         let (nx, ny, nz) = (grid.n[0], grid.n[1], grid.n[2]);
         let plane = nx * ny;
         let [kx, ky, kz] = [&kf[0], &kf[1], &kf[2]];
+        // Per axis: the cell and face index steps along it, the face
+        // lattice's dimensions, periodicity and the two ends' outlets.
+        let cell_stride = [1, nx, plane];
+        let face_stride = [1, nx, plane];
+        let face_dims = [0, 1, 2].map(|a| grid.face_dims(a));
+        let periodic = [0, 1, 2].map(|a| matches!(bc[a][0], Boundary::Periodic));
+        let outlet =
+            [0, 1, 2].map(|a| [0, 1].map(|s| matches!(bc[a][s], Boundary::PressureOutlet { .. })));
         y.par_chunks_mut(nx)
             .with_min_len((MIN_LEN / nx).max(1))
             .enumerate()
@@ -688,61 +696,58 @@ impl Fluid {
                 // without its per-face boundary tests.
                 let inner = j > 0 && j + 1 < ny && k > 0 && k + 1 < nz && nx >= 3;
                 if inner {
+                    let base = row * nx;
                     let fx = (nx + 1) * row;
                     let fy = nx * (j + (ny + 1) * k);
+                    // The row, its four neighbour rows and its faces, as
+                    // slices of the row's length (no bounds test per cell).
+                    let xr = &x[base..base + nx];
+                    let (ylo, yhi) = (&x[base - nx..base], &x[base + nx..base + 2 * nx]);
+                    let (zlo, zhi) = (&x[base - plane..][..nx], &x[base + plane..][..nx]);
+                    let kxr = &kx[fx..fx + nx + 1];
+                    let (kyl, kyh) = (&ky[fy..fy + nx], &ky[fy + nx..fy + 2 * nx]);
+                    let (kzl, kzh) = (&kz[base..base + nx], &kz[base + plane..][..nx]);
                     for i in 1..nx - 1 {
-                        let c = row * nx + i;
-                        let xc = x[c];
+                        let xc = xr[i];
                         let mut acc = 0.0;
-                        acc += kx[fx + i] * (xc - x[c - 1]);
-                        acc += kx[fx + i + 1] * (xc - x[c + 1]);
-                        acc += ky[fy + i] * (xc - x[c - nx]);
-                        acc += ky[fy + i + nx] * (xc - x[c + nx]);
-                        acc += kz[c] * (xc - x[c - plane]);
-                        acc += kz[c + plane] * (xc - x[c + plane]);
+                        acc += kxr[i] * (xc - xr[i - 1]);
+                        acc += kxr[i + 1] * (xc - xr[i + 1]);
+                        acc += kyl[i] * (xc - ylo[i]);
+                        acc += kyh[i] * (xc - yhi[i]);
+                        acc += kzl[i] * (xc - zlo[i]);
+                        acc += kzh[i] * (xc - zhi[i]);
                         yr[i] = acc;
                     }
                 }
-                for (i, yc) in yr.iter_mut().enumerate() {
-                    if inner && i > 0 && i + 1 < nx {
-                        continue;
-                    }
+                // The general sum: every cell of a boundary row, the two
+                // end cells of an inner one.
+                for i in (0..nx).step_by(if inner { nx - 1 } else { 1 }) {
+                    let yc = &mut yr[i];
                     let c = row * nx + i;
                     let ijk = [i, j, k];
                     let xc = x[c];
                     let mut acc = 0.0;
                     for a in 0..3 {
-                        let n = grid.n[a];
-                        let periodic = matches!(bc[a][0], Boundary::Periodic);
-                        let mut hi = ijk;
-                        hi[a] += 1;
-                        let f_lo = grid.face(a, ijk[0], ijk[1], ijk[2]);
-                        let f_hi = grid.face(a, hi[0], hi[1], hi[2]);
-                        // Low face.
-                        if ijk[a] > 0 {
-                            let mut t = ijk;
-                            t[a] -= 1;
-                            acc += kf[a][f_lo] * (xc - x[grid.cell(t[0], t[1], t[2])]);
-                        } else if periodic {
-                            let mut t = ijk;
-                            t[a] = n - 1;
-                            acc += kf[a][f_lo] * (xc - x[grid.cell(t[0], t[1], t[2])]);
-                        } else if matches!(bc[a][0], Boundary::PressureOutlet { .. }) {
-                            acc += kf[a][f_lo] * xc;
+                        let (n, ia, cs, fs) = (grid.n[a], ijk[a], cell_stride[a], face_stride[a]);
+                        let fd = face_dims[a];
+                        let f_lo = i + fd[0] * (j + fd[1] * k);
+                        let ka = &kf[a];
+                        // Low face: the neighbour, the periodic image, an
+                        // outlet (p' = 0 beyond) or a wall.
+                        if ia > 0 {
+                            acc += ka[f_lo] * (xc - x[c - cs]);
+                        } else if periodic[a] {
+                            acc += ka[f_lo] * (xc - x[c + (n - 1) * cs]);
+                        } else if outlet[a][0] {
+                            acc += ka[f_lo] * xc;
                         }
-                        // High face.
-                        if ijk[a] + 1 < n {
-                            let mut t = ijk;
-                            t[a] += 1;
-                            acc += kf[a][f_hi] * (xc - x[grid.cell(t[0], t[1], t[2])]);
-                        } else if periodic {
-                            let mut t = ijk;
-                            t[a] = 0;
-                            // Face n is the alias of face 0 on a periodic axis.
-                            let f0 = grid.face(a, t[0], t[1], t[2]);
-                            acc += kf[a][f0] * (xc - x[grid.cell(t[0], t[1], t[2])]);
-                        } else if matches!(bc[a][1], Boundary::PressureOutlet { .. }) {
-                            acc += kf[a][f_hi] * xc;
+                        // High face (face n is the alias of face 0 on a periodic axis).
+                        if ia + 1 < n {
+                            acc += ka[f_lo + fs] * (xc - x[c + cs]);
+                        } else if periodic[a] {
+                            acc += ka[f_lo - (n - 1) * fs] * (xc - x[c - (n - 1) * cs]);
+                        } else if outlet[a][1] {
+                            acc += ka[f_lo + fs] * xc;
                         }
                     }
                     *yc = acc;
