@@ -55,11 +55,18 @@ fn derivative_from(s: &StressSpec, tp: f64, num: f64) -> f64 {
 /// of `g(θ) = Ps θ^β − τ den(θ)`, increasing and convex for β ≥ 1 and free of
 /// the pole: Newton's method on it from `guess`, safeguarded by bisection
 /// within the branch's bracket, converges in a few steps with one division
-/// each (Newton on `τ(θ) − τ` itself, as before, needed several divisions
-/// per step and more steps near close pack).
+/// each. (Before 2026-12-20 Newton ran on `τ(θ) − τ` itself, with several
+/// divisions a step, and its convergence test came after the bracket's, so
+/// that a zero step at the root fell back to bisection: 40–50 iterations a
+/// call where 3–6 do.)
 pub fn inverse(s: &StressSpec, tau: f64, guess: f64) -> f64 {
+    inverse_counted(s, tau, guess).0
+}
+
+/// [`inverse`] and the number of Newton/bisection steps it took.
+fn inverse_counted(s: &StressSpec, tau: f64, guess: f64) -> (f64, usize) {
     if tau <= 0.0 {
-        return 0.0;
+        return (0.0, 0);
     }
     let top = 1.0 - 1e-12;
     let ts = ((s.theta_cp - s.epsilon) / (1.0 - s.epsilon)).clamp(0.0, top);
@@ -67,16 +74,16 @@ pub fn inverse(s: &StressSpec, tau: f64, guess: f64) -> f64 {
         (0.0f64, ts, s.theta_cp, 1.0)
     } else {
         if tau >= stress(s, top) {
-            return top;
+            return (top, 0);
         }
         (ts, top, s.epsilon, s.epsilon)
     };
     let mut x = guess.clamp(lo, hi);
-    for _ in 0..100 {
+    for it in 1..=100 {
         let p = s.ps * power(x, s.beta);
         let f = p - tau * (a0 - a1 * x);
         if f == 0.0 {
-            return x;
+            return (x, it);
         }
         if f > 0.0 {
             hi = x;
@@ -86,15 +93,22 @@ pub fn inverse(s: &StressSpec, tau: f64, guess: f64) -> f64 {
         // g' = β Ps θ^(β−1) + τ a1 (β Ps θ^β / θ; at θ = 0 the τ term alone).
         let d = if x > 0.0 { s.beta * p / x } else { 0.0 } + tau * a1;
         let mut xn = x - f / d;
+        // Converged: the step is at round-off. Tested before the bracket,
+        // since at the root f is round-off of either sign and the last
+        // bracket end may be x itself (a step of zero then fell back to
+        // bisection, tens of halvings down to 1e-15).
+        if (xn - x).abs() <= 1e-15 * x.max(1e-3) {
+            return (xn.clamp(lo, hi), it);
+        }
         if !(xn > lo && xn < hi) {
             xn = 0.5 * (lo + hi);
         }
-        if (xn - x).abs() <= 1e-15 * x.max(1e-3) || hi - lo <= 1e-15 {
-            return xn;
+        if hi - lo <= 1e-15 {
+            return (xn, it);
         }
         x = xn;
     }
-    x
+    (x, 100)
 }
 
 #[cfg(test)]
@@ -160,6 +174,27 @@ pub(crate) mod tests {
         for beta in [1.0, 2.0, 3.0, 4.0, 7.0, 2.5, 3.3] {
             for tp in [1e-6, 0.01, 0.3, 0.59, 0.6, 0.9, 1.0] {
                 approx::assert_relative_eq!(power(tp, beta), tp.powf(beta), max_relative = 1e-15);
+            }
+        }
+    }
+
+    /// Newton converges in a handful of steps from a guess near the root
+    /// (the previous step's θ, as the packing solve gives it), on both
+    /// branches: at most 8 steps, where the earlier version took 40–50.
+    #[test]
+    fn inverse_takes_a_few_steps_from_a_near_guess() {
+        let s = spec();
+        for tp in [0.05, 0.3, 0.5, 0.58, 0.595, 0.599, 0.5999, 0.6, 0.61, 0.9] {
+            for change in [1e-6, 1e-3, 0.1] {
+                let tau = stress(&s, tp) * (1.0 + change);
+                for dg in [0.0, 1e-6, -1e-6, 1e-3, -1e-3] {
+                    let (back, its) = inverse_counted(&s, tau, tp + dg);
+                    assert!(
+                        its <= 8,
+                        "θ {tp}, τ × (1 + {change}), guess +{dg}: {its} steps"
+                    );
+                    approx::assert_relative_eq!(stress(&s, back), tau, max_relative = 1e-9);
+                }
             }
         }
     }
