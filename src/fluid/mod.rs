@@ -707,16 +707,25 @@ impl Fluid {
                     let kxr = &kx[fx..fx + nx + 1];
                     let (kyl, kyh) = (&ky[fy..fy + nx], &ky[fy + nx..fy + 2 * nx]);
                     let (kzl, kzh) = (&kz[base..base + nx], &kz[base + plane..][..nx]);
-                    for i in 1..nx - 1 {
-                        let xc = xr[i];
+                    let m = 1..nx - 1;
+                    let cells = yr[m.clone()]
+                        .iter_mut()
+                        .zip(xr.windows(3))
+                        .zip(kxr[1..nx].windows(2))
+                        .zip(ylo[m.clone()].iter().zip(&yhi[m.clone()]))
+                        .zip(zlo[m.clone()].iter().zip(&zhi[m.clone()]))
+                        .zip(kyl[m.clone()].iter().zip(&kyh[m.clone()]))
+                        .zip(kzl[m.clone()].iter().zip(&kzh[m]));
+                    for ((((((yc, xw), kxw), (yl, yh)), (zl, zh)), (kl, kh)), (ml, mh)) in cells {
+                        let xc = xw[1];
                         let mut acc = 0.0;
-                        acc += kxr[i] * (xc - xr[i - 1]);
-                        acc += kxr[i + 1] * (xc - xr[i + 1]);
-                        acc += kyl[i] * (xc - ylo[i]);
-                        acc += kyh[i] * (xc - yhi[i]);
-                        acc += kzl[i] * (xc - zlo[i]);
-                        acc += kzh[i] * (xc - zhi[i]);
-                        yr[i] = acc;
+                        acc += kxw[0] * (xc - xw[0]);
+                        acc += kxw[1] * (xc - xw[2]);
+                        acc += kl * (xc - yl);
+                        acc += kh * (xc - yh);
+                        acc += ml * (xc - zl);
+                        acc += mh * (xc - zh);
+                        *yc = acc;
                     }
                 }
                 // The general sum: every cell of a boundary row, the two
