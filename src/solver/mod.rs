@@ -1617,13 +1617,16 @@ fn friction_update(
                 && xr[a] <= fi.grid.origin[a] + fi.grid.n[a] as f64 * fi.grid.h[a]
         });
         if inside && fi.cell_open[cell_of(fi.grid, xr)] > 0.0 {
+            // The four lattices' stencils at once (one set of axis weights;
+            // the same weights as four `interpolate` calls).
+            let sts = fi.m.stencils(xr);
             for a in 0..3 {
-                u_ref[a] = fi.m.interpolate(Lattice::Face(a), &fi.usol[a], xr);
+                u_ref[a] = sts[a].gather(&fi.usol[a]);
             }
             // Friction is with the supporting material: a grain resting on a
             // packed bed rubs on it even where its own cell is half empty
             // (the bed's free surface).
-            tp = tp.max(fi.m.interpolate(Lattice::Cell, fi.theta_p, xr));
+            tp = tp.max(sts[3].gather(fi.theta_p));
         } else if inside {
             // The support is a wall: a grain resting on it rubs on it as on
             // packed material, however thin the layer it is in (the base
