@@ -677,10 +677,10 @@ impl Fluid {
         let (nx, ny, nz) = (grid.n[0], grid.n[1], grid.n[2]);
         let plane = nx * ny;
         let [kx, ky, kz] = [&kf[0], &kf[1], &kf[2]];
-        // Per axis: the cell and face index steps along it, the face
-        // lattice's dimensions, periodicity and the two ends' outlets.
-        let cell_stride = [1, nx, plane];
-        let face_stride = [1, nx, plane];
+        // Per axis: the index step along it (the same for the cells and for
+        // the faces normal to it, whose lattice only grows along the axis),
+        // the face lattice's dimensions, periodicity and the ends' outlets.
+        let stride = [1, nx, plane];
         let face_dims = [0, 1, 2].map(|a| grid.face_dims(a));
         let periodic = [0, 1, 2].map(|a| matches!(bc[a][0], Boundary::Periodic));
         let outlet =
@@ -737,7 +737,7 @@ impl Fluid {
                     let xc = x[c];
                     let mut acc = 0.0;
                     for a in 0..3 {
-                        let (n, ia, cs, fs) = (grid.n[a], ijk[a], cell_stride[a], face_stride[a]);
+                        let (n, ia, cs) = (grid.n[a], ijk[a], stride[a]);
                         let fd = face_dims[a];
                         let f_lo = i + fd[0] * (j + fd[1] * k);
                         let ka = &kf[a];
@@ -752,11 +752,11 @@ impl Fluid {
                         }
                         // High face (face n is the alias of face 0 on a periodic axis).
                         if ia + 1 < n {
-                            acc += ka[f_lo + fs] * (xc - x[c + cs]);
+                            acc += ka[f_lo + cs] * (xc - x[c + cs]);
                         } else if periodic[a] {
-                            acc += ka[f_lo - (n - 1) * fs] * (xc - x[c - (n - 1) * cs]);
+                            acc += ka[f_lo - (n - 1) * cs] * (xc - x[c - (n - 1) * cs]);
                         } else if outlet[a][1] {
-                            acc += ka[f_lo + fs] * xc;
+                            acc += ka[f_lo + cs] * xc;
                         }
                     }
                     *yc = acc;
@@ -926,5 +926,101 @@ impl Fluid {
             m[a] = s;
         }
         m
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::WallSlip;
+
+    /// The pressure operator's sum per cell as it was written before its
+    /// fast paths (grid.face / grid.cell per term): the reference the
+    /// operator must equal to the bit.
+    fn reference(f: &Fluid, grid: &Grid, x: &[f64]) -> Vec<f64> {
+        (0..grid.ncells())
+            .map(|c| {
+                let ijk = grid.cell_ijk(c);
+                let xc = x[c];
+                let mut acc = 0.0;
+                for a in 0..3 {
+                    let n = grid.n[a];
+                    let periodic = matches!(f.bc[a][0], Boundary::Periodic);
+                    let mut hi = ijk;
+                    hi[a] += 1;
+                    let f_lo = grid.face(a, ijk[0], ijk[1], ijk[2]);
+                    let f_hi = grid.face(a, hi[0], hi[1], hi[2]);
+                    let nb = |t: [usize; 3]| x[grid.cell(t[0], t[1], t[2])];
+                    if ijk[a] > 0 {
+                        let mut t = ijk;
+                        t[a] -= 1;
+                        acc += f.kf[a][f_lo] * (xc - nb(t));
+                    } else if periodic {
+                        let mut t = ijk;
+                        t[a] = n - 1;
+                        acc += f.kf[a][f_lo] * (xc - nb(t));
+                    } else if matches!(f.bc[a][0], Boundary::PressureOutlet { .. }) {
+                        acc += f.kf[a][f_lo] * xc;
+                    }
+                    if ijk[a] + 1 < n {
+                        let mut t = ijk;
+                        t[a] += 1;
+                        acc += f.kf[a][f_hi] * (xc - nb(t));
+                    } else if periodic {
+                        let mut t = ijk;
+                        t[a] = 0;
+                        let f0 = grid.face(a, t[0], t[1], t[2]);
+                        acc += f.kf[a][f0] * (xc - nb(t));
+                    } else if matches!(f.bc[a][1], Boundary::PressureOutlet { .. }) {
+                        acc += f.kf[a][f_hi] * xc;
+                    }
+                }
+                acc
+            })
+            .collect()
+    }
+
+    /// The operator's inner-row and boundary paths give the reference sum's
+    /// bits, with walls, periodic axes and outlets, on grids thin and wide.
+    #[test]
+    fn pressure_operator_is_bitwise_the_per_cell_sum() {
+        let (wall, per, out) = (
+            Boundary::Wall,
+            Boundary::Periodic,
+            Boundary::PressureOutlet { pressure: 0.0 },
+        );
+        let spec = FluidSpec {
+            density: 1000.0,
+            viscosity: 1e-3,
+            initial_velocity: [0.0; 3],
+            wall_slip: WallSlip::NoSlip,
+        };
+        let cases: [([usize; 3], [[Boundary; 2]; 3]); 5] = [
+            ([5, 4, 6], [[wall, wall], [wall, wall], [wall, out]]),
+            ([6, 5, 7], [[per, per], [wall, wall], [out, out]]),
+            ([4, 6, 5], [[out, wall], [per, per], [per, per]]),
+            ([1, 1, 9], [[wall, wall], [wall, wall], [wall, out]]),
+            ([2, 3, 4], [[per, per], [out, wall], [wall, wall]]),
+        ];
+        for (n, bc) in cases {
+            let periodic = [0, 1, 2].map(|a| matches!(bc[a][0], Boundary::Periodic));
+            let grid = Grid::new([0.0; 3], [1.0, 2.0, 3.0], n, periodic);
+            let mut f = Fluid::new(&grid, &spec, bc, [0.0, 0.0, -9.81]);
+            let mut r = 0.123_f64;
+            let mut next = || {
+                r = (r * 3.7 + 0.31).fract();
+                r
+            };
+            for a in 0..3 {
+                f.kf[a].iter_mut().for_each(|k| *k = 0.5 + next());
+            }
+            let x: Vec<f64> = (0..grid.ncells()).map(|_| next() - 0.5).collect();
+            let mut y = vec![0.0; grid.ncells()];
+            f.apply_operator(&grid, &x, &mut y);
+            let want = reference(&f, &grid, &x);
+            for (c, (a, b)) in y.iter().zip(&want).enumerate() {
+                assert_eq!(a.to_bits(), b.to_bits(), "grid {n:?}, cell {c}: {a} vs {b}");
+            }
+        }
     }
 }
