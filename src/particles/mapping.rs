@@ -431,7 +431,8 @@ pub fn open_blocks(
 pub const CHUNKS: usize = 4;
 
 /// One lattice of a [`Deposit`]: `len` nodes, at most `nq` quantities,
-/// at `offset` in each chunk buffer (node-major: the quantities of a node side by side, as many as a deposit writes).
+/// at `offset` in each chunk buffer, node-major: a node's quantities side
+/// by side, as many as the deposit at hand writes (its `out` slices).
 #[derive(Debug, Clone, Copy, Default)]
 struct Segment {
     len: usize,
