@@ -2,7 +2,7 @@
 
 use crate::geometry::Geometry;
 use crate::grid::Grid;
-use crate::particles::mapping::{FaceValidity, Lattice};
+use crate::particles::mapping::FaceValidity;
 use crate::particles::sampling::DiameterSampler;
 use crate::particles::Parcels;
 use crate::scene::{Basis, ParcelCount, Placement, Scene};
@@ -250,12 +250,15 @@ pub fn mapping_norms(
             if !geo.is_open(x) {
                 continue;
             }
-            let st = m.stencil(Lattice::Cell, x);
+            // The four lattices from one set of axis weights (the same
+            // weights as one `stencil` call each).
+            let sts = m.stencils(x);
+            let st = &sts[3];
             for k in 0..8 {
                 acc_cell[st.idx[k] as usize] += st.w[k] * dv;
             }
             for (a, acc) in acc_face.iter_mut().enumerate() {
-                let st = m.stencil(Lattice::Face(a), x);
+                let st = &sts[a];
                 for k in 0..8 {
                     acc[st.idx[k] as usize] += st.w[k] * dv;
                 }

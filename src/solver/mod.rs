@@ -363,9 +363,6 @@ impl Simulation {
         Ok(sim)
     }
 
-    /// Recomputes what follows from the open fractions (at setup, after a
-    /// gate opens, after a restore): the mapping normalisers and, with
-    /// friction, the wall area per volume.
     /// The scene asks for the realised stress operator.
     fn realised_operator(&self) -> bool {
         self.scene.stress.is_some_and(|s| s.realised_operator)
@@ -383,6 +380,9 @@ impl Simulation {
         )
     }
 
+    /// Recomputes what follows from the open fractions (at setup, after a
+    /// gate opens, after a restore): the mapping normalisers and, with
+    /// friction, the wall area per volume.
     pub(crate) fn refresh_open_fractions(&mut self) {
         (self.cell_norm, self.face_norm) = init::mapping_norms(&self.grid, &self.geo, self.valid);
         let g = &self.geo;
