@@ -765,10 +765,10 @@ fn time_loop(
         sim.timers.output += t_out.elapsed().as_secs_f64();
     }
     while !sim.finished() {
-        rs.dt_min = rs.dt_min.min(sim.dt);
-        rs.dt_max = rs.dt_max.max(sim.dt);
         rs.parcel_steps += sim.parcels.len() as u64;
         sim.step().map_err(RunError::Solver)?;
+        rs.dt_min = rs.dt_min.min(sim.last_dt);
+        rs.dt_max = rs.dt_max.max(sim.last_dt);
         if let Some(f) = &sim.fluid {
             rs.pit_total += f.last_iterations as u64;
             rs.pit_max = rs.pit_max.max(f.last_iterations);

@@ -174,8 +174,14 @@ proptest! {
     /// The same random cases: no parcel moves more than one cell along any
     /// axis in a step (the bound of `verify_extremes.rs`' requested-Δt test;
     /// the closed boxes keep every parcel, so the arrays stay aligned).
+    /// Reference: `Simulation::step` shortens a step whose own forces, or
+    /// the fluid's answer to them, would move a parcel more than 0.9 of a
+    /// cell. Before that check (2026-12-17) fine particles (5–8 µm, θ
+    /// 0.3–0.4, with the stress) in a liquid at max_dt 1 s moved 1.1–3.6
+    /// cells in a step, and a 9 µm bead lighter than its liquid 6 cells
+    /// (2026-12-20, a check after the fluid step only where the forces
+    /// alone came within a quarter of a cell).
     #[test]
-    #[ignore = "KNOWN FAILURE (issue 7): fine particles (5–8 µm, θ 0.3–0.4, with the stress) in a liquid at max_dt 1 s move 1.1–3.6 cells in a step (four runs, 2026-12-17): the buoyancy mode of the fine suspension (`fine_suspension_is_linearly_stable`) accelerates them within the step beyond what the parcel CFL, taken from the step's start, foresees"]
     fn random_small_cases_move_no_parcel_more_than_a_cell(c in case()) {
         let mut sim = build(&c);
         let h = sim.grid.h;

@@ -175,10 +175,11 @@ fn fine_particles(max_dt: f64) -> (Simulation, f64, f64, f64) {
     sim.scene.time.end = 20.0;
     sim.choose_dt();
     while !sim.finished() {
-        if sim.dt_limit != DtLimit::EndTime {
-            dt_min = dt_min.min(sim.dt);
-        }
+        let end = sim.dt_limit == DtLimit::EndTime;
         sim.step().expect("step");
+        if !end {
+            dt_min = dt_min.min(sim.last_dt);
+        }
         worst_slip = worst_slip.max(max_slip(&sim) / vt);
     }
     let vz = -mean_vz(&sim) / vt;
@@ -216,7 +217,7 @@ fn very_fine_particles_at_dt_dp_three_thousand() {
 /// far above every limit of the solver (the fluid at rest sets none below
 /// it), Δt·Dp ≈ 3 × 10⁵ (see [`check_fine`]).
 #[test]
-#[ignore = "KNOWN FAILURE (issue 7): at Δt = 1 s (Δt·Dp 2.9e5) lateral velocities grow ~×10 per step from round-off (1e-22 m/s at step 1, 1e-13 at step 5) into convection: after 20 s (44 steps, Δt cut to 69–1000 ms by the parcel CFL on the end-of-step speed) the largest slip is 903 vt, mean settling 64 vt (Stokes vt 20 µm/s; before the end-of-step bound: 45 steps, 940 vt, 40 vt); at Δt = 10 ms the same lateral mode grows at ≈0.8/s (2e-11 m/s after 20 s, harmless), at 1 ms it stays at round-off. The mode and its growth per step: fine_suspension_is_linearly_stable"]
+#[ignore = "KNOWN FAILURE (issue 7): at Δt = 1 s (Δt·Dp 2.9e5) lateral velocities grow ~×10 per step from round-off (1e-22 m/s at step 1, 1e-13 at step 5) into convection: after 20 s (2026-12-20, with the steps shortened where they would move a parcel most of a cell: 30 steps, the shortest 136 ms) the largest slip is 302 vt, mean settling 14 vt (Stokes vt 20 µm/s; before the shortening: 44 steps, 843 vt, 111 vt; before the end-of-step parcel CFL bound: 45 steps, 940 vt, 40 vt); at Δt = 10 ms the same lateral mode grows at ≈0.8/s (2e-11 m/s after 20 s, harmless), at 1 ms it stays at round-off. The mode and its growth per step: fine_suspension_is_linearly_stable"]
 fn very_fine_particles_at_the_largest_step() {
     let (sim, dt_dp, vz, slip) = fine_particles(1.0);
     check_fine(&sim, dt_dp, vz, slip, 1e5);
@@ -642,12 +643,15 @@ fn grid_one_or_two_cells_thick() {
 /// limits that set the steps (in order of first appearance) and, per step,
 /// the largest distance a parcel moved, in cells.
 fn dt_far_above_stable() -> (Simulation, Vec<DtLimit>, Vec<f64>) {
-    dt_far_above_stable_seeded(None)
+    let (sim, limits, moved, _) = dt_far_above_stable_seeded(None);
+    (sim, limits, moved)
 }
 
 /// [`dt_far_above_stable`] with the random fill drawn from `seed` (None: the
-/// common scene's seed).
-fn dt_far_above_stable_seeded(seed: Option<u64>) -> (Simulation, Vec<DtLimit>, Vec<f64>) {
+/// common scene's seed); also returns how many steps were shortened within
+/// the step (taken shorter than the Δt chosen before it, see
+/// `Simulation::step`).
+fn dt_far_above_stable_seeded(seed: Option<u64>) -> (Simulation, Vec<DtLimit>, Vec<f64>, usize) {
     let (l, n) = ([0.02, 0.02, 0.04], [4, 4, 8]);
     let mut s = base_scene(l, n, Some(liquid(998.0, 1e-3)));
     s.species = vec![species("glass", 2500.0, 500e-6)];
@@ -675,9 +679,14 @@ fn dt_far_above_stable_seeded(seed: Option<u64>) -> (Simulation, Vec<DtLimit>, V
     assert!(w.contains("time.max_dt") && w.contains("time.cfl_parcel"));
     let mut limits = Vec::new();
     let mut moved = Vec::new();
+    let mut shortened = 0;
     while !sim.finished() {
         let old = sim.parcels.pos.clone();
+        let chosen = sim.dt;
         sim.step().expect("step");
+        if sim.last_dt < chosen {
+            shortened += 1;
+        }
         let cells = old
             .iter()
             .zip(&sim.parcels.pos)
@@ -698,13 +707,13 @@ fn dt_far_above_stable_seeded(seed: Option<u64>) -> (Simulation, Vec<DtLimit>, V
         }
     }
     eprintln!(
-        "Δt far above stable: {} steps, limits seen {limits:?}, largest move in one step {:.2} cells (first step {:.2}, after it {:.2})",
+        "Δt far above stable: {} steps ({shortened} shortened), limits seen {limits:?}, largest move in one step {:.2} cells (first step {:.2}, after it {:.2})",
         sim.steps,
         moved.iter().cloned().fold(0.0, f64::max),
         moved[0],
         moved[1..].iter().cloned().fold(0.0, f64::max)
     );
-    (sim, limits, moved)
+    (sim, limits, moved, shortened)
 }
 
 /// `time.max_dt` 100 s where the stable step is milliseconds: the solver
@@ -747,22 +756,32 @@ fn requested_dt_far_above_the_stable_one_moves_no_parcel_more_than_a_cell() {
     assert!(worst < 1.0, "a parcel moved {worst} cells in one step");
 }
 
-/// The same bound over other random fills of the same scene (seeds 1–9):
-/// the parcel CFL limit takes the step before's forces, and nothing bounds
-/// how much the stress changes from one step to the next.
+/// The same bound over other random fills of the same scene (seeds 1–9).
+/// Reference: the parcel CFL limit takes the step before's forces, and
+/// nothing bounds how much the implicit stress, and the fluid's answer to
+/// it, change from one step to the next; so `Simulation::step` checks the
+/// step's own end velocities where its forces come within a quarter of a
+/// cell and shortens a step that would move a parcel more than 0.9 of a
+/// cell. Without that check (2026-12-20, before it) seeds 1–9 moved a
+/// parcel up to 0.66, 1.04, 0.58, 0.50, 1.26, 1.08, 0.60, 0.70 and 0.69
+/// cells: floor parcels of the settled bed, at rest before a step of
+/// 0.11–0.15 s, at 2–4 cm/s upward after it.
 #[test]
-#[ignore = "KNOWN FAILURE (issue 7): 3 of 9 seeds move a parcel more than a cell in a step (2026-12-20: seeds 1-9 give 0.66, 1.04, 0.58, 0.50, 1.26, 1.08, 0.60 (seed 7, the test above), 0.70, 0.69 cells). The parcels that jump are on the floor of the settled bed, at rest (~1 mm/s) before a step of 0.11-0.15 s and at 2-4 cm/s upward after it: the implicit stress kicks them up within a step whose length the parcel CFL limit chose for the forces of the step before"]
 fn requested_dt_far_above_the_stable_one_moves_no_parcel_more_than_a_cell_for_any_fill() {
     let mut worst = Vec::new();
+    let mut shortened = Vec::new();
     for seed in 1..=9 {
-        let (_, _, moved) = dt_far_above_stable_seeded(Some(seed));
+        let (_, _, moved, n) = dt_far_above_stable_seeded(Some(seed));
         worst.push(moved.iter().cloned().fold(0.0, f64::max));
+        shortened.push(n);
     }
-    eprintln!("largest move per seed 1-9 [cells]: {worst:.2?}");
+    eprintln!("largest move per seed 1-9 [cells]: {worst:.2?}; steps shortened: {shortened:?}");
     assert!(
         worst.iter().all(|w| *w < 1.0),
         "largest moves per seed 1-9: {worst:.2?} cells"
     );
+    // The check is what holds the bound: seed 5 moved 1.26 cells without it.
+    assert!(shortened[4] > 0, "seed 5: no step shortened");
 }
 
 // ---------------------------------------------------------------------------

@@ -123,6 +123,44 @@ pub struct Fluid {
 }
 
 /// Is face `i` (along its own axis, 0..=n) an unknown of the fluid solve?
+/// The fields a fluid step overwrites and later steps read (the velocity,
+/// the pressure and its gradients), so that a step can be taken again from
+/// the same state. The buffers are kept: after the first save no
+/// allocation.
+#[derive(Debug, Clone, Default)]
+pub struct FluidSnapshot {
+    u: [Vec<f64>; 3],
+    p: Vec<f64>,
+    grad_p: [Vec<f64>; 3],
+    grad_p_old: [Vec<f64>; 3],
+}
+
+impl FluidSnapshot {
+    /// Copies `f`'s state into the snapshot.
+    pub fn save(&mut self, f: &Fluid) {
+        let copy = |dst: &mut Vec<f64>, src: &[f64]| {
+            dst.clear();
+            dst.extend_from_slice(src);
+        };
+        for a in 0..3 {
+            copy(&mut self.u[a], &f.u[a]);
+            copy(&mut self.grad_p[a], &f.grad_p[a]);
+            copy(&mut self.grad_p_old[a], &f.grad_p_old[a]);
+        }
+        copy(&mut self.p, &f.p);
+    }
+
+    /// Puts the saved state back into `f` (the fluid it was saved from).
+    pub fn restore(&self, f: &mut Fluid) {
+        for a in 0..3 {
+            f.u[a].copy_from_slice(&self.u[a]);
+            f.grad_p[a].copy_from_slice(&self.grad_p[a]);
+            f.grad_p_old[a].copy_from_slice(&self.grad_p_old[a]);
+        }
+        f.p.copy_from_slice(&self.p);
+    }
+}
+
 #[inline]
 pub fn face_is_unknown(bc: &[[Boundary; 2]; 3], axis: usize, i: usize, n: usize) -> bool {
     if i > 0 && i < n {

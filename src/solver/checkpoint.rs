@@ -136,6 +136,9 @@ impl Simulation {
             trial_vel: _,
             exited: _,
             old_pos: _,
+            // Set by each step before it is read.
+            last_dt: _,
+            fluid_snapshot: _,
             dep: _,
         } = self;
         w.tag("SIM")?;

@@ -16,7 +16,7 @@ pub mod monitors;
 pub mod packing;
 pub mod shear;
 
-use crate::fluid::{sync_periodic_faces, Fluid, FluidError};
+use crate::fluid::{sync_periodic_faces, Fluid, FluidError, FluidSnapshot};
 use crate::geometry::{Geometry, WallOutcome};
 use crate::grid::Grid;
 use crate::models::{damping, drag, friction, harris_crighton};
@@ -142,8 +142,12 @@ pub struct Simulation {
     pub fluid: Option<Fluid>,
     pub time: f64,
     pub steps: u64,
+    /// The next step's length, chosen at the end of the last one (the step
+    /// may shorten it, see [`Simulation::step`]).
     pub dt: f64,
     pub dt_limit: DtLimit,
+    /// The length of the last step taken (0 before the first).
+    pub last_dt: f64,
     /// Cell solids fraction, total and per species.
     pub theta_p: Vec<f64>,
     pub theta_p_species: Vec<Vec<f64>>,
@@ -189,6 +193,8 @@ pub struct Simulation {
     damping_rate: Vec<f64>,
     exited: Vec<bool>,
     old_pos: Vec<Vec3>,
+    /// The fluid's state before a step that may be taken again (see [`Simulation::step`]).
+    fluid_snapshot: FluidSnapshot,
     /// Deposition buffers of the face lattices 0–2 (5 quantities each) and
     /// the cells ([`DEP_CELL`]; the species' θp and the damping sums).
     dep: Deposit,
@@ -300,7 +306,9 @@ impl Simulation {
                 Vec::new()
             },
             exited: Vec::new(),
+            last_dt: 0.0,
             old_pos: Vec::new(),
+            fluid_snapshot: FluidSnapshot::default(),
             dep: Deposit::lattices(&[
                 (grid.nfaces(0), 5),
                 (grid.nfaces(1), 5),
@@ -730,6 +738,30 @@ impl Simulation {
         self.dt_limit = lim;
     }
 
+    /// Per axis, the largest fluid or parcel speed: a bound on the fluid's
+    /// speed at the step's end (drag only relaxes the two towards each
+    /// other); zero without a fluid.
+    fn speed_bound(&self) -> Vec3 {
+        match &self.fluid {
+            Some(f) => {
+                let vp = self
+                    .parcels
+                    .vel
+                    .par_iter()
+                    .map(|v| v.map(f64::abs))
+                    .reduce(|| [0.0; 3], |x, y| [0, 1, 2].map(|a| x[a].max(y[a])));
+                [0, 1, 2].map(|a| {
+                    f.u[a]
+                        .par_iter()
+                        .map(|v| v.abs())
+                        .reduce(|| 0.0, f64::max)
+                        .max(vp[a])
+                })
+            }
+            None => [0.0; 3],
+        }
+    }
+
     /// The parcel CFL limit: the largest Δt by which no parcel moves more
     /// than `time.cfl_parcel` of a cell along any axis, at the speed it has
     /// at the *end* of the step (E7 moves it by Δt v'), not the one at its
@@ -751,24 +783,7 @@ impl Simulation {
         // other), so that a fast parcel that drags the fluid along within
         // the step is not taken to stop (a 40 µm bead at 0.23 m/s in water
         // moved 1.1 cells in a step that assumed the fluid at rest).
-        let uf_max = match &self.fluid {
-            Some(f) => {
-                let vp = self
-                    .parcels
-                    .vel
-                    .par_iter()
-                    .map(|v| v.map(f64::abs))
-                    .reduce(|| [0.0; 3], |x, y| [0, 1, 2].map(|a| x[a].max(y[a])));
-                [0, 1, 2].map(|a| {
-                    f.u[a]
-                        .par_iter()
-                        .map(|v| v.abs())
-                        .reduce(|| 0.0, f64::max)
-                        .max(vp[a])
-                })
-            }
-            None => [0.0; 3],
-        };
+        let uf_max = self.speed_bound();
         // The last step's forces, when they belong to the parcels present.
         let last = self.accel.len() == n && self.dprime.len() == n;
         let (acc, dpr, fsc) = (&self.accel, &self.dprime, &self.fric_scale);
@@ -1172,31 +1187,10 @@ impl Simulation {
                 .zip(exited.par_iter_mut())
                 .enumerate()
                 .for_each(|(i, ((x, v), ex))| {
-                    let mut uf = [0.0; 3];
-                    // The new pressure gradient (E6): what the forces stage gave
-                    // with ∇p^n, corrected by −(∇p^{n+1} − ∇p^n)/ρp.
-                    let mut ac = acc[i];
                     // 1/S of the friction (1 without): see `parcel_forces`.
                     let is = if fsc.is_empty() { 1.0 } else { fsc[i] };
-                    if let Some(f) = fl {
-                        let rho_p = rho_sp[species[i] as usize];
-                        let sts = m.face_stencils(*x);
-                        for (a, st) in sts.iter().enumerate() {
-                            let (mut dg, mut u) = (0.0, 0.0);
-                            for q in 0..8 {
-                                let k = st.idx[q] as usize;
-                                dg += st.w[q] * (f.grad_p[a][k] - f.grad_p_old[a][k]);
-                                u += st.w[q] * f.u[a][k];
-                            }
-                            uf[a] = u;
-                            ac[a] -= dg * is / rho_p;
-                        }
-                    }
-                    let dps = dpr[i] * is;
-                    for a in 0..3 {
-                        let xa = v[a] + dt * ac[a];
-                        v[a] += dt * (dps * (uf[a] - xa) + ac[a]);
-                    }
+                    let rho_p = rho_sp[species[i] as usize];
+                    *v = end_velocity(&m, fl, *x, *v, acc[i], dpr[i], is, rho_p, dt);
                     // With collision damping the move waits for it.
                     if !damp {
                         *ex = geo.move_parcel(
@@ -1360,32 +1354,54 @@ impl Simulation {
             return Ok(());
         }
         self.open_gates();
-        let dt = self.dt;
-        self.parcel_trial();
-        self.implicit_stress();
-        self.frictional_shear();
-        self.parcel_forces();
-        if self.fluid.is_some() {
-            let t0 = Instant::now();
-            let (tol, maxit) = (
-                self.scene.time.pressure_tolerance,
-                self.scene.time.pressure_max_iterations,
-            );
-            let grid = &self.grid;
-            let geo = &self.geo;
-            let g = self.scene.gravity;
-            let fl = self.fluid.as_mut().unwrap();
-            let res = fl.step(grid, dt, g, &geo.face_open, tol, maxit);
-            self.timers.pressure += fl.pressure_seconds_last;
-            self.timers.fluid += t0.elapsed().as_secs_f64() - fl.pressure_seconds_last;
-            if let Err(e) = res {
-                return Err(self.error(match e {
-                    FluidError::PressureNotConverged { .. } | FluidError::NonFinite { .. } => {
-                        e.to_string()
-                    }
-                }));
+        self.step_forces();
+        // The step was chosen from the last step's forces (the parcel CFL
+        // limit). When this step's own would move a parcel more than
+        // STEP_MOVE_LIMIT of a cell — the implicit stress, and the fluid's
+        // answer to it, can change that much from one step to the next —
+        // the step is shortened and taken again from the same state: no
+        // parcel has moved yet, and the fluid is put back from a snapshot.
+        let mut redos = 0;
+        loop {
+            let (bound, slow) = self.force_move_bound();
+            let retry = redos < STEP_REDOS;
+            if retry && bound > STEP_MOVE_LIMIT {
+                self.shorten_step(bound);
+                redos += 1;
+                continue;
             }
+            // The bound leaves out the new pressure gradient and fluid
+            // velocity: after the fluid step a cheap bound with them, and
+            // where that comes near a cell the end velocities themselves.
+            let guard = retry
+                && match &self.fluid {
+                    Some(f) => {
+                        self.fluid_snapshot.save(f);
+                        true
+                    }
+                    None => false,
+                };
+            self.fluid_step()?;
+            let fb = if guard {
+                self.fluid_move_bound(slow)
+            } else {
+                0.0
+            };
+            if guard && fb > STEP_MOVE_LIMIT {
+                let moved = self.end_move();
+                if moved > STEP_MOVE_LIMIT {
+                    if let Some(f) = self.fluid.as_mut() {
+                        self.fluid_snapshot.restore(f);
+                    }
+                    self.shorten_step(moved);
+                    redos += 1;
+                    continue;
+                }
+            }
+            break;
         }
+        let dt = self.dt;
+        self.last_dt = dt;
         let crossings = self.monitors.needs_old_positions();
         if crossings {
             self.old_pos.clear();
@@ -1414,6 +1430,147 @@ impl Simulation {
             )));
         }
         Ok(())
+    }
+
+    /// Stages 3a–3c: the trial velocities, the stress solve, the frictional
+    /// shear and the parcel forces at the step `self.dt`.
+    fn step_forces(&mut self) {
+        self.parcel_trial();
+        self.implicit_stress();
+        self.frictional_shear();
+        self.parcel_forces();
+    }
+
+    /// Stage 4: the fluid step (momentum predictor with the implicit drag,
+    /// pressure correction), when the scene has a fluid.
+    fn fluid_step(&mut self) -> Result<(), SolverError> {
+        if self.fluid.is_none() {
+            return Ok(());
+        }
+        let t0 = Instant::now();
+        let (tol, maxit) = (
+            self.scene.time.pressure_tolerance,
+            self.scene.time.pressure_max_iterations,
+        );
+        let grid = &self.grid;
+        let geo = &self.geo;
+        let g = self.scene.gravity;
+        let fl = self.fluid.as_mut().unwrap();
+        let res = fl.step(grid, self.dt, g, &geo.face_open, tol, maxit);
+        self.timers.pressure += fl.pressure_seconds_last;
+        self.timers.fluid += t0.elapsed().as_secs_f64() - fl.pressure_seconds_last;
+        if let Err(e) = res {
+            return Err(self.error(match e {
+                FluidError::PressureNotConverged { .. } | FluidError::NonFinite { .. } => {
+                    e.to_string()
+                }
+            }));
+        }
+        Ok(())
+    }
+
+    /// The largest move, in cells along an axis, the forces just computed
+    /// can give a parcel by the step's end, before the fluid step; and per
+    /// axis the largest `(1 − q)|xa'|` (for [`Simulation::fluid_move_bound`]).
+    /// The end speed is bounded per axis as the push forms it, `v' = xa' +
+    /// q (uf − xa')` with `xa' = v + Δt a` and `q = Δt D'/S ∈ [0, 1)`: `|v'| ≤
+    /// (1 − q)|xa'| + q |uf|max`, `|uf|max` the largest fluid or parcel speed
+    /// (as in the parcel CFL limit). Without a fluid (q = 0) it is the move.
+    fn force_move_bound(&self) -> (f64, Vec3) {
+        let n = self.parcels.len();
+        if n == 0 || self.dprime.len() != n || self.accel.len() != n {
+            return (0.0, [0.0; 3]);
+        }
+        let dt = self.dt;
+        let h = self.grid.h;
+        let uf_max = self.speed_bound();
+        let (acc, dpr, fsc) = (&self.accel, &self.dprime, &self.fric_scale);
+        self.parcels
+            .vel
+            .par_iter()
+            .enumerate()
+            .map(|(i, v)| {
+                let is = if fsc.len() == n { fsc[i] } else { 1.0 };
+                let q = (dt * dpr[i] * is).clamp(0.0, 1.0);
+                let slow = [0, 1, 2].map(|k| (1.0 - q) * (v[k] + dt * acc[i][k]).abs());
+                let bound = (0..3)
+                    .map(|k| dt * (slow[k] + q * uf_max[k]) / h[k])
+                    .fold(0.0, f64::max);
+                (bound, slow)
+            })
+            .reduce(
+                || (0.0, [0.0; 3]),
+                |x, y| (x.0.max(y.0), [0, 1, 2].map(|k| x.1[k].max(y.1[k]))),
+            )
+    }
+
+    /// After the fluid step, a bound on the push's largest move in cells:
+    /// per axis `Δt (slow + Δt G + U) / h` with `slow` the largest `(1 −
+    /// q)|xa'|` of the forces ([`Simulation::force_move_bound`]), `G` the
+    /// largest change of the pressure gradient over the lightest species'
+    /// density (the push corrects `xa'` by it, times 1/S ≤ 1) and `U` the
+    /// largest new fluid speed: `|v'| ≤ (1 − q)(|xa'| + Δt G) + q U`.
+    fn fluid_move_bound(&self, slow: Vec3) -> f64 {
+        let Some(f) = &self.fluid else {
+            return 0.0;
+        };
+        let dt = self.dt;
+        let h = self.grid.h;
+        let rho_min = self
+            .rho_species
+            .iter()
+            .cloned()
+            .fold(f64::INFINITY, f64::min);
+        (0..3)
+            .map(|k| {
+                let g = f.grad_p[k]
+                    .par_iter()
+                    .zip(f.grad_p_old[k].par_iter())
+                    .map(|(a, b)| (a - b).abs())
+                    .reduce(|| 0.0, f64::max);
+                let u = f.u[k].par_iter().map(|v| v.abs()).reduce(|| 0.0, f64::max);
+                dt * (slow[k] + dt * g / rho_min + u) / h[k]
+            })
+            .fold(0.0, f64::max)
+    }
+
+    /// The largest move, in cells along an axis, of the push that follows:
+    /// `Δt |v'|` with the end velocity [`end_velocity`] of the fluid step
+    /// just taken (collision damping, which relaxes velocities towards the
+    /// local mean, and the walls, which only stop or reflect, left out).
+    fn end_move(&self) -> f64 {
+        let n = self.parcels.len();
+        if n == 0 || self.dprime.len() != n || self.accel.len() != n {
+            return 0.0;
+        }
+        let dt = self.dt;
+        let h = self.grid.h;
+        let m = mapper(&self.grid, &self.geo, self.valid, &self.open_block);
+        let fl = self.fluid.as_ref();
+        let (acc, dpr, fsc) = (&self.accel, &self.dprime, &self.fric_scale);
+        let (p, rho_sp) = (&self.parcels, &self.rho_species);
+        p.pos
+            .par_iter()
+            .zip(p.vel.par_iter())
+            .enumerate()
+            .map(|(i, (x, v))| {
+                let is = if fsc.is_empty() { 1.0 } else { fsc[i] };
+                let rho_p = rho_sp[p.species[i] as usize];
+                let v = end_velocity(&m, fl, *x, *v, acc[i], dpr[i], is, rho_p, dt);
+                (0..3).map(|k| dt * v[k].abs() / h[k]).fold(0.0, f64::max)
+            })
+            .reduce(|| 0.0, f64::max)
+    }
+
+    /// Shortens the step whose largest move would be `moved` cells, to the
+    /// parcel CFL limit on its own forces (`time.cfl_parcel` of a cell at
+    /// the same speeds), at most 0.9 and at least 0.1 of the step, and
+    /// computes its forces again.
+    fn shorten_step(&mut self, moved: f64) {
+        let cfl = self.scene.time.cfl_parcel;
+        let f = (cfl / moved).clamp(0.1, 0.9);
+        self.dt *= f;
+        self.step_forces();
     }
 
     /// Removes the solids whose time has come (gates), and brings every
@@ -1688,6 +1845,55 @@ fn friction_update(
     }
     (dp / (1.0 + dt * dp * inv_s), inv_s)
 }
+
+/// The implicit update E6 of a parcel at `x` with velocity `v`: `acc` is
+/// `(xa' − v)/Δt` and `dpr` D′ of the forces stage, `is` 1/S of the
+/// friction (1 without), with the new pressure gradient (what the forces
+/// stage gave with ∇p^n, corrected by −(∇p^{n+1} − ∇p^n)/ρp) and the new
+/// fluid velocity interpolated at `x`. The push and the step's move check
+/// both use it.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn end_velocity(
+    m: &Mapper,
+    fl: Option<&Fluid>,
+    x: Vec3,
+    mut v: Vec3,
+    acc: Vec3,
+    dpr: f64,
+    is: f64,
+    rho_p: f64,
+    dt: f64,
+) -> Vec3 {
+    let mut uf = [0.0; 3];
+    let mut ac = acc;
+    if let Some(f) = fl {
+        let sts = m.face_stencils(x);
+        for (a, st) in sts.iter().enumerate() {
+            let (mut dg, mut u) = (0.0, 0.0);
+            for q in 0..8 {
+                let k = st.idx[q] as usize;
+                dg += st.w[q] * (f.grad_p[a][k] - f.grad_p_old[a][k]);
+                u += st.w[q] * f.u[a][k];
+            }
+            uf[a] = u;
+            ac[a] -= dg * is / rho_p;
+        }
+    }
+    let dps = dpr * is;
+    for a in 0..3 {
+        let xa = v[a] + dt * ac[a];
+        v[a] += dt * (dps * (uf[a] - xa) + ac[a]);
+    }
+    v
+}
+
+/// The largest move, in cells along an axis, that a step's own forces may
+/// give a parcel before the step is shortened (see [`Simulation::step`]).
+pub const STEP_MOVE_LIMIT: f64 = 0.9;
+
+/// At most this many shortenings of one step.
+const STEP_REDOS: usize = 4;
 
 /// The largest Δt with `Δt (v + Δt a + Δt d u) ≤ l (1 + Δt d)`: the step
 /// by which a parcel of speed `v`, acceleration `a` (every force but drag),
