@@ -16,6 +16,10 @@
 #    cells and end time, Δt = the case's max_dt), installed by
 #    scripts/install-external.sh if missing; a case the exporter refuses is
 #    skipped with a notice;
+# 4b. the hopper with the same grains (cases/ci_hopper_coarse_sand.toml, to
+#    0.55 s) in cpfd and in LIGGGHTS (scripts/run-liggghts-hopper.sh, no
+#    coarse-graining) and MPPICFoam, one core each: accuracy against
+#    Beverloo and CPU time;
 # 5. a scaling run: generated columns with ≈1e5, 1e6, 3e6 and 1e7 parcels (64
 #    per cell), a few steps each, one thread;
 # 6. the speed-up: the same cases with one thread, built from the baseline
@@ -27,7 +31,7 @@
 # (a smoke test of the script, not a measurement).
 # Environment: BENCH_OUT (default runs/bench), BENCH_THREADS ("1 2"),
 # BENCH_SCALING (parcel counts), BENCH_SCALING_STEPS (3), BENCH_MPPIC (1; 0
-# skips MPPICFoam), BENCH_REPORT (docs/performance.md), CARGO_TARGET_DIR.
+# skips MPPICFoam), BENCH_LIGGGHTS (1; 0 skips LIGGGHTS), BENCH_REPORT (docs/performance.md), CARGO_TARGET_DIR.
 # On a shared machine run it as `nice -n 10 scripts/bench.sh`: the report
 # records the load average before and after.
 set -euo pipefail
@@ -132,6 +136,40 @@ for c in "${cases[@]}"; do
         [ "$rc" -eq 0 ] || notice "MPPICFoam on $name: not run or failed (exit $rc, see mppic-$name.txt)"
     fi
 done
+
+# --- the hopper against LIGGGHTS -----------------------------------------------
+# cases/ci_hopper_coarse_sand.toml (the hopper with the very grains a DEM run
+# can hold, ≈ 54 000 of them, as scripts/crosscheck.sh runs it) to 0.55 s in
+# cpfd, in LIGGGHTS (no coarse-graining, E 1 MPa) and in MPPICFoam
+# (scripts/run-mppic-hopper.sh, cpfd's initial parcels), one core each; the
+# rates by `cpfd-compare discharge` with the cross-check's spec (its pair
+# checks may fail: the report gives each code's accuracy and cost).
+# BENCH_LIGGGHTS=0 skips it (LIGGGHTS takes ≈ 15–20 CPU-min).
+gcase=cases/ci_hopper_coarse_sand.toml
+gspec=external/compare/specs/ci_hopper_coarse_sand_crosscheck.toml
+if [ "${BENCH_LIGGGHTS:-1}" = 1 ] && [ -f "$gcase" ]; then
+    g="$out/liggghts"
+    mkdir -p "$g"
+    date -u +%Y-%m-%dT%H:%M:%SZ > "$g/started"
+    awk '/^\[/ { sec = $0 } sec == "[time]" && /^end *=/ { print "end = \"0.55 s\"   # bench.sh: cut from the case'"'"'s end"; next } { print }' \
+        "$gcase" > "$g/ci_hopper_coarse_sand.toml"
+    run_cpfd "$g/ci_hopper_coarse_sand.toml" "$g/cpfd" 1
+    rc=0
+    scripts/run-liggghts-hopper.sh "$gcase" "$g/liggghts" --coarse-grain 1 --youngs 1e6 --end 0.55 \
+        > "$g/liggghts.txt" 2>&1 || rc=$?
+    [ "$rc" -eq 0 ] || notice "LIGGGHTS on ci_hopper_coarse_sand: not run or failed (exit $rc, see liggghts/liggghts.txt)"
+    rc=0
+    if [ "$mppic_ready" = 1 ]; then
+        scripts/run-mppic-hopper.sh "$gcase" "$g/mppic" --end 0.55 > "$g/mppic.txt" 2>&1 || rc=$?
+        [ "$rc" -eq 0 ] || notice "MPPICFoam on ci_hopper_coarse_sand: not run or failed (exit $rc, see liggghts/mppic.txt)"
+    fi
+    runs=(--run cpfd="$g/cpfd/run")
+    for l in liggghts mppic; do
+        [ -f "$g/$l/discharge.csv" ] && runs+=(--run "$l=$g/$l")
+    done
+    "$CPFD_COMPARE" discharge --spec "$gspec" "${runs[@]}" \
+        --out "$g/discharge.md" > /dev/null 2> "$g/discharge.err" || true
+fi
 
 # --- baseline ----------------------------------------------------------------
 base="${BENCH_BASELINE:-$(git merge-base HEAD main 2>/dev/null || echo none)}"

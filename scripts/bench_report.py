@@ -18,6 +18,7 @@ import sys
 TARGET_MPPIC_RATIO = 10.0
 TARGET_BW_FRACTION = 1.0 / 3.0
 TARGET_BYTES_PER_PARCEL = 200.0
+TARGET_LIGGGHTS_RATIO = 100.0
 
 # Bytes each kernel streams per parcel and step from the parcel arrays
 # (src/particles/mod.rs: pos, vel [f64; 3]; diameter, np f64; species u32;
@@ -170,6 +171,92 @@ def cpfd_case(d):
     # for a core, so their CPU share is taken as the process's CPU / wall.
     scale = tm["cpu"] / tm["wall"] if tm.get("cpu") and tm.get("wall") else 1.0
     return {"summary": s, "time": tm, "loop": loop, "cpu_scale": scale, "cpu_loop": loop * scale}
+
+
+def liggghts_section(out, w):
+    """The same-grains hopper in cpfd, LIGGGHTS and MPPICFoam (bench.sh's
+    `liggghts/`): each code's rate against Beverloo and its CPU time;
+    returns the targets-table entries (None when the step did not run)."""
+    g = os.path.join(out, "liggghts")
+    rep = read_json(os.path.join(g, "discharge.json"))
+    if not rep:
+        return None
+    runs = {r["label"]: r for r in rep.get("runs", [])}
+    tm = gnu_time(os.path.join(g, "cpfd", "time.txt")) or {}
+    cs = read_json(os.path.join(g, "cpfd", "run", "summary.json")) or {}
+    ext = {lab: read_json(os.path.join(g, lab, "run.json")) or {} for lab in ("liggghts", "mppic")}
+    cpu = {"cpfd": tm.get("cpu"), **{lab: ext[lab].get("cpu_time_s") for lab in ext}}
+    wall = {"cpfd": tm.get("wall"), **{lab: ext[lab].get("wall_time_s") for lab in ext}}
+    steps = {"cpfd": cs.get("steps"), **{lab: ext[lab].get("steps") for lab in ext}}
+    started = (read(os.path.join(g, "started"), "") or "").strip()
+    w("")
+    w("## The hopper against LIGGGHTS and MPPICFoam (the same grains, one core each)")
+    w("")
+    w(f"`cases/ci_hopper_coarse_sand.toml` to 0.55 s (started {started or 'unknown'}): the "
+      "hopper of `scripts/crosscheck.sh` with the very grains a DEM run can hold "
+      "(0.6–1.8 mm, ≈ 54 000 of them), in cpfd (one thread), in LIGGGHTS (DEM, "
+      "Hertz–Mindlin, no coarse-graining, E 1 MPa, air left out; "
+      "`scripts/run-liggghts-hopper.sh --coarse-grain 1 --youngs 1e6`) and in MPPICFoam "
+      "(`scripts/run-mppic-hopper.sh`: cpfd's initial parcels on a staircase mesh). The "
+      f"rate is `cpfd-compare discharge`'s fit over {rep.get('t_start')}–{rep.get('t_end')} "
+      "s, against Beverloo with the conical correction at the grains' mean diameter. CPU = "
+      "user + system time of the process (MPPICFoam: both of its stages).")
+    w("")
+    rows = []
+    for lab in ("cpfd", "liggghts", "mppic"):
+        r = runs.get(lab)
+        if not r:
+            rows.append([lab, "not run"] + [""] * 6)
+            continue
+        vb = r.get("vs_beverloo")
+        rows.append([lab, str(r.get("particles") or "–"), fmt(r["fit"]["rate"], 4),
+                     f"{vb * 100:+.1f} %" if vb is not None else "–",
+                     str(steps[lab] or "–"), fmt(wall[lab]), fmt(cpu[lab])])
+    w(table(["code", "grains / parcels", "rate [kg/s]", "vs Beverloo", "steps", "wall [s]",
+             "CPU [s]"], rows))
+    entries = []
+    c, l, m = runs.get("cpfd"), runs.get("liggghts"), runs.get("mppic")
+    if c and l and cpu["cpfd"] and cpu["liggghts"]:
+        ratio = cpu["liggghts"] / cpu["cpfd"]
+        ec, el = abs(c["vs_beverloo"]), abs(l["vs_beverloo"])
+        w("")
+        w(f"LIGGGHTS took {ratio:.1f}× cpfd's CPU time. Its rate is {el * 100:.0f} % from "
+          f"Beverloo's, cpfd's {ec * 100:.0f} %: "
+          + ("cpfd is at least as accurate, so this is the ratio at equal accuracy."
+             if ec <= el else
+             "cpfd is the less accurate here, so the runs are not at equal accuracy and the "
+             "ratio at equal accuracy is not measured: it would need a cpfd setting whose "
+             "error is no larger than LIGGGHTS' (its error against cost on the hopper: "
+             "docs/accuracy-vs-cost.md)."))
+        measured = f"{ratio:.1f}× at errors {ec * 100:.0f} % (cpfd) / {el * 100:.0f} % (LIGGGHTS)"
+        if ec <= el:
+            verdict = "met" if ratio >= TARGET_LIGGGHTS_RATIO else \
+                f"missed: {TARGET_LIGGGHTS_RATIO / ratio:.1f}× short"
+        else:
+            verdict = ("not at equal accuracy: cpfd's rate error is "
+                       f"{ec / el:.0f}× LIGGGHTS'" if el > 0 else "not at equal accuracy")
+        entries.append([f"≥ {TARGET_LIGGGHTS_RATIO:.0f}× fewer core-seconds than LIGGGHTS at equal "
+                        "discharge-rate accuracy (ci_hopper_coarse_sand)", measured, verdict])
+    elif runs:
+        entries.append([f"≥ {TARGET_LIGGGHTS_RATIO:.0f}× fewer core-seconds than LIGGGHTS at equal "
+                        "discharge-rate accuracy (ci_hopper_coarse_sand)", "–",
+                        "not measured (a run is missing)"])
+    if c and m and cpu["cpfd"] and cpu["mppic"] and cs.get("parcel_steps") and steps["mppic"]:
+        pc = cs["parcel_steps"] / cpu["cpfd"]
+        pm = (m.get("particles") or 0) * steps["mppic"] / cpu["mppic"]
+        if pm > 0:
+            r = pc / pm
+            w("")
+            w(f"Per parcel-step (whole runs, start-up included): cpfd {mega(pc)} and MPPICFoam "
+              f"{mega(pm)} parcel-steps per CPU-second, a ratio of {r:.1f}×. MPPICFoam's "
+              "parcel-steps count its initial parcels at every step (those that have left "
+              "through the orifice too), so its rate is overstated and the ratio is a lower "
+              "bound.")
+            entries.append([f"≥ {TARGET_MPPIC_RATIO:.0f}× MPPICFoam's parcel-steps per "
+                            "core-second (ci_hopper_coarse_sand, whole run)", f"{r:.1f}×",
+                            "met" if r >= TARGET_MPPIC_RATIO else
+                            f"missed: {TARGET_MPPIC_RATIO / r:.1f}× short"])
+    return entries
 
 
 def main():
@@ -436,6 +523,9 @@ def main():
              "(time loop)", "cpfd 1 thread (run)", "(time loop)", "ratio (run)",
              "ratio (time loop)"], rows))
 
+    # --- LIGGGHTS ----------------------------------------------------------------
+    lig = liggghts_section(out, w)
+
     # --- scaling ---------------------------------------------------------------
     w("")
     w("## Scaling (one thread, generated columns, 64 parcels per cell)")
@@ -542,6 +632,7 @@ def main():
         rows.append([f"≤ {TARGET_BYTES_PER_PARCEL:.0f} B per parcel (scaling, measured peak RSS slope)",
                      f"{slope:.0f} B",
                      "met" if slope <= TARGET_BYTES_PER_PARCEL else f"missed by {slope - TARGET_BYTES_PER_PARCEL:.0f} B"])
+    rows.extend(lig or [])
     w(table(["target", "measured", "verdict"], rows))
     w("")
     notes = read(os.path.join(os.path.dirname(os.path.abspath(__file__)), "bench_notes.md"))
