@@ -122,7 +122,6 @@ pub struct Fluid {
     pub pressure_seconds_last: f64,
 }
 
-/// Is face `i` (along its own axis, 0..=n) an unknown of the fluid solve?
 /// The fields a fluid step overwrites and later steps read (the velocity,
 /// the pressure and its gradients), so that a step can be taken again from
 /// the same state. The buffers are kept: after the first save no
@@ -161,6 +160,7 @@ impl FluidSnapshot {
     }
 }
 
+/// Is face `i` (along its own axis, 0..=n) an unknown of the fluid solve?
 #[inline]
 pub fn face_is_unknown(bc: &[[Boundary; 2]; 3], axis: usize, i: usize, n: usize) -> bool {
     if i > 0 && i < n {

@@ -8,6 +8,11 @@
 //! 4. fluid predictor, pressure correction, velocity correction;
 //! 5. implicit parcel update E6 with the new fluid velocity, then the move
 //!    with wall interaction and open boundaries.
+//!
+//! Between 3–4 and 5 the step checks its own move: when the forces of 3, or
+//! the fluid's answer in 4, would move a parcel more than 0.9 of a cell, Δt
+//! is shortened and 3–4 are taken again from the same state (see
+//! [`Simulation::step`]).
 
 mod checkpoint;
 mod dt_warning;
@@ -1348,7 +1353,9 @@ impl Simulation {
         }
     }
 
-    /// Advances one step of length `self.dt` (chosen by the previous step).
+    /// Advances one step of length `self.dt` (chosen by the previous step),
+    /// or shorter when its own forces would move a parcel more than
+    /// [`STEP_MOVE_LIMIT`] of a cell; `self.last_dt` is the length taken.
     pub fn step(&mut self) -> Result<(), SolverError> {
         if self.dt <= 0.0 {
             return Ok(());
@@ -1361,9 +1368,12 @@ impl Simulation {
         // answer to it, can change that much from one step to the next —
         // the step is shortened and taken again from the same state: no
         // parcel has moved yet, and the fluid is put back from a snapshot.
+        // The checks' time counts as the push's (they compute its move ahead of it).
         let mut redos = 0;
         loop {
+            let t0 = Instant::now();
             let (bound, slow) = self.force_move_bound();
+            self.timers.push += t0.elapsed().as_secs_f64();
             let retry = redos < STEP_REDOS;
             if retry && bound > STEP_MOVE_LIMIT {
                 self.shorten_step(bound);
@@ -1373,6 +1383,7 @@ impl Simulation {
             // The bound leaves out the new pressure gradient and fluid
             // velocity: after the fluid step a cheap bound with them, and
             // where that comes near a cell the end velocities themselves.
+            let t0 = Instant::now();
             let guard = retry
                 && match &self.fluid {
                     Some(f) => {
@@ -1381,22 +1392,27 @@ impl Simulation {
                     }
                     None => false,
                 };
+            self.timers.push += t0.elapsed().as_secs_f64();
             self.fluid_step()?;
+            let t0 = Instant::now();
             let fb = if guard {
                 self.fluid_move_bound(slow)
             } else {
                 0.0
             };
-            if guard && fb > STEP_MOVE_LIMIT {
-                let moved = self.end_move();
-                if moved > STEP_MOVE_LIMIT {
-                    if let Some(f) = self.fluid.as_mut() {
-                        self.fluid_snapshot.restore(f);
-                    }
-                    self.shorten_step(moved);
-                    redos += 1;
-                    continue;
+            let moved = if guard && fb > STEP_MOVE_LIMIT {
+                self.end_move()
+            } else {
+                0.0
+            };
+            self.timers.push += t0.elapsed().as_secs_f64();
+            if moved > STEP_MOVE_LIMIT {
+                if let Some(f) = self.fluid.as_mut() {
+                    self.fluid_snapshot.restore(f);
                 }
+                self.shorten_step(moved);
+                redos += 1;
+                continue;
             }
             break;
         }
@@ -1888,8 +1904,9 @@ fn end_velocity(
     v
 }
 
-/// The largest move, in cells along an axis, that a step's own forces may
-/// give a parcel before the step is shortened (see [`Simulation::step`]).
+/// The largest move, in cells along an axis, that a step's own forces, or
+/// the fluid's answer to them, may give a parcel before the step is
+/// shortened and taken again (see [`Simulation::step`]).
 pub const STEP_MOVE_LIMIT: f64 = 0.9;
 
 /// At most this many shortenings of one step.
