@@ -384,8 +384,11 @@ fn check_warns_a_frictional_case_of_the_time_step() {
             Some(e) => {
                 let line = line.unwrap_or_else(|| panic!("{case}: no advice in:\n{s}"));
                 assert!(line.contains(e), "{case}: {line}");
+                // The ladder's first rung as src/presets.rs holds it (its
+                // own test ties it to docs/accuracy-vs-cost.md).
+                let first = format!("{:.0} % at 0.5 ms", cpfd::presets::HOPPER_DT_LADDER[0].1);
                 assert!(
-                    line.contains("82 % at 0.5 ms") && line.contains("take max_dt 0.125 ms"),
+                    line.contains(&first) && line.contains("take max_dt 0.125 ms"),
                     "{case}: {line}"
                 );
             }
