@@ -31,12 +31,15 @@
 # (a smoke test of the script, not a measurement).
 # Environment: BENCH_OUT (default runs/bench), BENCH_THREADS ("1 2"),
 # BENCH_SCALING (parcel counts), BENCH_SCALING_STEPS (3), BENCH_MPPIC (1; 0
-# skips MPPICFoam), BENCH_LIGGGHTS (1; 0 skips LIGGGHTS), BENCH_REPORT (docs/performance.md), CARGO_TARGET_DIR.
+# skips MPPICFoam), BENCH_LIGGGHTS (1; 0 skips LIGGGHTS), BENCH_REPORT
+# (docs/performance.md), CARGO_TARGET_DIR.
 # On a shared machine run it as `nice -n 10 scripts/bench.sh`: the report
 # records the load average before and after.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 cd "$root"
+# case_with_end (the same root).
+source scripts/external-common.sh
 export HDF5_USE_FILE_LOCKING=FALSE
 quick=0
 cases=()
@@ -151,8 +154,7 @@ if [ "${BENCH_LIGGGHTS:-1}" = 1 ] && [ -f "$gcase" ]; then
     g="$out/liggghts"
     mkdir -p "$g"
     date -u +%Y-%m-%dT%H:%M:%SZ > "$g/started"
-    awk '/^\[/ { sec = $0 } sec == "[time]" && /^end *=/ { print "end = \"0.55 s\"   # bench.sh: cut from the case'"'"'s end"; next } { print }' \
-        "$gcase" > "$g/ci_hopper_coarse_sand.toml"
+    case_with_end "$gcase" 0.55 "$g/ci_hopper_coarse_sand.toml"
     run_cpfd "$g/ci_hopper_coarse_sand.toml" "$g/cpfd" 1
     rc=0
     scripts/run-liggghts-hopper.sh "$gcase" "$g/liggghts" --coarse-grain 1 --youngs 1e6 --end 0.55 \

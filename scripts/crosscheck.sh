@@ -121,8 +121,7 @@ run_cpfd() {
         mkdir -p "$out/cases"
         local copy
         copy="$out/cases/$(basename "$case_file")"
-        awk -v e="$end" '/^\[/ { sec = $0 } sec == "[time]" && /^end *=/ { print "end = \"" e " s\"   # crosscheck.sh: cut from the case'"'"'s end"; next } { print }' \
-            "$case_file" > "$copy"
+        case_with_end "$case_file" "$end" "$copy"
         case_file="$copy"
     fi
     timed "$dir.time" bash -c 'export RAYON_NUM_THREADS=1; exec nice -n 10 "$0" run "$1" --out "$2" --force --quiet > "$2.log" 2>&1' \

@@ -9,6 +9,12 @@ compare_bin() {
     (cd "$root" && cargo build --release --quiet -p compare --bin cpfd-compare) >&2
     echo "${CARGO_TARGET_DIR:-$root/target}/release/cpfd-compare"
 }
+# case_with_end CASE END OUT: CASE with its [time] end set to END seconds,
+# written to OUT (the line says which script cut it).
+case_with_end() {
+    awk -v e="$2" -v by="$(basename "$0")" '/^\[/ { sec = $0 } sec == "[time]" && /^end *=/ { print "end = \"" e " s\"   # " by ": cut from the case'"'"'s end"; next } { print }' \
+        "$1" > "$3"
+}
 # json_num FILE KEY: a number field of a flat JSON file (export.json).
 json_num() {
     sed -n "s/^ *\"$2\": *\([-0-9.eE+]*\),*$/\1/p" "$1" | head -1

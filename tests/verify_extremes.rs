@@ -759,10 +759,11 @@ fn requested_dt_far_above_the_stable_one_moves_no_parcel_more_than_a_cell() {
 /// The same bound over other random fills of the same scene (seeds 1–9).
 /// Reference: the parcel CFL limit takes the step before's forces, and
 /// nothing bounds how much the implicit stress, and the fluid's answer to
-/// it, change from one step to the next; so `Simulation::step` checks the
-/// step's own end velocities where its forces come within a quarter of a
-/// cell and shortens a step that would move a parcel more than 0.9 of a
-/// cell. Without that check (2026-12-20, before it) seeds 1–9 moved a
+/// it, change from one step to the next; so `Simulation::step` bounds the
+/// step's own move from its forces and, after the fluid step, from the new
+/// pressure gradient and fluid speed (the end velocities themselves where
+/// that bound passes 0.9 of a cell), and shortens a step that would move a
+/// parcel more than 0.9 of a cell. Without that check (2026-12-20, before it) seeds 1–9 moved a
 /// parcel up to 0.66, 1.04, 0.58, 0.50, 1.26, 1.08, 0.60, 0.70 and 0.69
 /// cells: floor parcels of the settled bed, at rest before a step of
 /// 0.11–0.15 s, at 2–4 cm/s upward after it.

@@ -137,16 +137,13 @@ pub struct FluidSnapshot {
 impl FluidSnapshot {
     /// Copies `f`'s state into the snapshot.
     pub fn save(&mut self, f: &Fluid) {
-        let copy = |dst: &mut Vec<f64>, src: &[f64]| {
-            dst.clear();
-            dst.extend_from_slice(src);
-        };
+        // `Vec::clone_from` reuses the buffer.
         for a in 0..3 {
-            copy(&mut self.u[a], &f.u[a]);
-            copy(&mut self.grad_p[a], &f.grad_p[a]);
-            copy(&mut self.grad_p_old[a], &f.grad_p_old[a]);
+            self.u[a].clone_from(&f.u[a]);
+            self.grad_p[a].clone_from(&f.grad_p[a]);
+            self.grad_p_old[a].clone_from(&f.grad_p_old[a]);
         }
-        copy(&mut self.p, &f.p);
+        self.p.clone_from(&f.p);
     }
 
     /// Puts the saved state back into `f` (the fluid it was saved from).

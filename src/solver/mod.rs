@@ -1369,10 +1369,15 @@ impl Simulation {
         // the step is shortened and taken again from the same state: no
         // parcel has moved yet, and the fluid is put back from a snapshot.
         // The checks' time counts as the push's (they compute its move ahead of it).
+        // The largest fluid and parcel speeds: a retry changes neither (no
+        // parcel has moved, the fluid is put back).
+        let t0 = Instant::now();
+        let uf_max = self.speed_bound();
+        self.timers.push += t0.elapsed().as_secs_f64();
         let mut redos = 0;
         loop {
             let t0 = Instant::now();
-            let (bound, slow) = self.force_move_bound();
+            let (bound, slow) = self.force_move_bound(uf_max);
             self.timers.push += t0.elapsed().as_secs_f64();
             let retry = redos < STEP_REDOS;
             if retry && bound > STEP_MOVE_LIMIT {
@@ -1490,16 +1495,16 @@ impl Simulation {
     /// axis the largest `(1 − q)|xa'|` (for [`Simulation::fluid_move_bound`]).
     /// The end speed is bounded per axis as the push forms it, `v' = xa' +
     /// q (uf − xa')` with `xa' = v + Δt a` and `q = Δt D'/S ∈ [0, 1)`: `|v'| ≤
-    /// (1 − q)|xa'| + q |uf|max`, `|uf|max` the largest fluid or parcel speed
-    /// (as in the parcel CFL limit). Without a fluid (q = 0) it is the move.
-    fn force_move_bound(&self) -> (f64, Vec3) {
+    /// (1 − q)|xa'| + q |uf|max`, `uf_max` the largest fluid or parcel speed
+    /// ([`Simulation::speed_bound`], as in the parcel CFL limit). Without a
+    /// fluid (q = 0) it is the move.
+    fn force_move_bound(&self, uf_max: Vec3) -> (f64, Vec3) {
         let n = self.parcels.len();
         if n == 0 || self.dprime.len() != n || self.accel.len() != n {
             return (0.0, [0.0; 3]);
         }
         let dt = self.dt;
         let h = self.grid.h;
-        let uf_max = self.speed_bound();
         let (acc, dpr, fsc) = (&self.accel, &self.dprime, &self.fric_scale);
         self.parcels
             .vel
@@ -1580,8 +1585,9 @@ impl Simulation {
 
     /// Shortens the step whose largest move would be `moved` cells, to the
     /// parcel CFL limit on its own forces (`time.cfl_parcel` of a cell at
-    /// the same speeds), at most 0.9 and at least 0.1 of the step, and
-    /// computes its forces again.
+    /// the same speeds), at most 0.9 of the step (so that it shortens) and
+    /// at least 0.1 (so that a stress kick whose speed grows as the step
+    /// shrinks does not collapse it), and computes its forces again.
     fn shorten_step(&mut self, moved: f64) {
         let cfl = self.scene.time.cfl_parcel;
         let f = (cfl / moved).clamp(0.1, 0.9);
@@ -1906,10 +1912,17 @@ fn end_velocity(
 
 /// The largest move, in cells along an axis, that a step's own forces, or
 /// the fluid's answer to them, may give a parcel before the step is
-/// shortened and taken again (see [`Simulation::step`]).
+/// shortened and taken again (see [`Simulation::step`]). Below the one cell
+/// that the mapping and the wall tracing are built for (and that
+/// `tests/verify_extremes.rs` holds every step to), with room for collision
+/// damping, which the check leaves out.
 pub const STEP_MOVE_LIMIT: f64 = 0.9;
 
-/// At most this many shortenings of one step.
+/// At most this many shortenings of one step, each to at most 0.9 of it
+/// (and to `cfl_parcel` of a cell at the step's own speeds); a step still
+/// over the limit after them goes ahead as it is (the one-cell tests of
+/// `tests/verify_extremes.rs` and `tests/proptest_invariants.rs` would
+/// then fail).
 const STEP_REDOS: usize = 4;
 
 /// The largest Δt with `Δt (v + Δt a + Δt d u) ≤ l (1 + Δt d)`: the step
