@@ -45,8 +45,11 @@
 //!
 //! This is the approach of OpenFOAM's implicit packing model (a diffusion
 //! equation for the volume fraction with coefficient Δt dτ/dθ / ρp) taken to
-//! convergence on the full nonlinear stress and started from the predicted
-//! fraction, so that the parcel velocity enters and the stiff mode is damped.
+//! convergence on the full nonlinear stress of the predicted fraction, so
+//! that the parcel velocity enters and the stiff mode is damped. Newton
+//! starts from the last step's stress where a cell has one (from either
+//! side of the root: the concavity argument above holds after the first
+//! step from any start) and from τ(θ*) elsewhere.
 
 use crate::fluid::linalg::{pcg, PcgWork, MIN_LEN};
 use crate::grid::Grid;
@@ -514,16 +517,36 @@ impl Packing {
         self.last_newton = 0;
         self.last_cg = 0;
         self.last_residual = 0.0;
-        // Start: θ̂ = θ*, τ = τ(θ*).
-        self.theta.copy_from_slice(&self.theta_star);
-        let (theta, tau) = (&self.theta, &mut self.tau);
-        tau.par_iter_mut()
-            .zip(theta.par_iter())
-            .for_each(|(t, th)| *t = harris_crighton::stress(st, *th));
         let mut any = false;
         for c in 0..nc {
             self.active[c] = cell_open[c] > 0.0 && self.theta_star[c] >= act_min;
             any |= self.active[c] && self.theta_star[c] >= dense;
+        }
+        // Warm start: active cells start from the last solve's stress, θ̂ its
+        // inverse; cells without one (τ = 0) from θ̂ = θ*, τ = τ(θ*). A resting
+        // bed is compressed by about the same amount every step, so the last
+        // stress nearly solves this step's equation (its residual is the
+        // change of θ* since the last solve), while τ(θ*) overshoots it by the
+        // whole compression: on ci_hopper_sand to 0.45 s the packing stage
+        // took 14.1 s instead of 35.4 s, at the same discharge rate (0.0613
+        // against 0.0610 kg/s). Inactive cells, which the solve leaves alone,
+        // keep θ* exactly.
+        {
+            let (theta, tau, ts) = (&mut self.theta, &mut self.tau, &self.theta_star);
+            let active = &self.active;
+            tau.par_iter_mut()
+                .zip(theta.par_iter_mut())
+                .zip(ts.par_iter())
+                .zip(active.par_iter())
+                .for_each(|(((t, th), &star), &act)| {
+                    let from_star = harris_crighton::stress(st, star);
+                    if any && act && *t > 0.0 {
+                        *th = harris_crighton::inverse(st, *t, star);
+                    } else {
+                        *th = star;
+                        *t = from_star;
+                    }
+                });
         }
         if !any {
             return;
@@ -830,6 +853,51 @@ mod tests {
         for k in 1..8 {
             assert!(pk.theta[k] <= pk.theta[k - 1] + 1e-12, "{:?}", pk.theta);
         }
+    }
+
+    /// The warm start: a resting layer that the next step compresses a
+    /// little (θ* just above the last solve's θ̂) starts from the last
+    /// stress, below τ(θ*), reaches the same solution as a cold start to the
+    /// Newton tolerance, in fewer iterations, and keeps the solids volume.
+    /// Reference: the discrete equation has one solution; the start only
+    /// changes the path to it.
+    #[test]
+    fn warm_start_reaches_the_same_solution_in_fewer_iterations() {
+        let (g, open, fo) = column(8);
+        let st = spec();
+        let mob = vec![1.0 / 2500.0; 8];
+        let mut warm = Packing::new(&g, &open, &fo, [[false; 2]; 3], false);
+        warm.theta_star
+            .copy_from_slice(&[0.7, 0.65, 0.55, 0.4, 0.1, 0.05, 0.02, 0.01]);
+        warm.solve(&g, &open, &fo, &mob, 1e-2, &st);
+        // The next step's prediction: nearly the same (a resting layer is
+        // compressed by about the same amount every step), here by 1e-5 more.
+        let next: Vec<f64> = warm
+            .theta_star
+            .iter()
+            .map(|t| if *t > 0.3 { t + 1e-5 } else { *t })
+            .collect();
+        warm.theta_star.copy_from_slice(&next);
+        warm.solve(&g, &open, &fo, &mob, 1e-2, &st);
+        let mut cold = Packing::new(&g, &open, &fo, [[false; 2]; 3], false);
+        cold.theta_star.copy_from_slice(&next);
+        cold.solve(&g, &open, &fo, &mob, 1e-2, &st);
+        assert!(
+            warm.last_newton < cold.last_newton,
+            "{} vs {}",
+            warm.last_newton,
+            cold.last_newton
+        );
+        assert!(
+            warm.last_residual <= NEWTON_TOLERANCE,
+            "{}",
+            warm.last_residual
+        );
+        for (w, c) in warm.theta.iter().zip(&cold.theta) {
+            approx::assert_abs_diff_eq!(w, c, epsilon = 1e-8);
+        }
+        let before: f64 = next.iter().sum();
+        approx::assert_relative_eq!(before, warm.theta.iter().sum::<f64>(), max_relative = 1e-8);
     }
 
     /// An outlet below a packed column does not hold it: the solids that the
