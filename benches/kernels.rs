@@ -7,7 +7,8 @@
 //!   drag, and the deposit of the fluid's implicit-drag sums;
 //! * `push`: interpolation of the new fluid velocity and ∇p, the implicit
 //!   parcel update and the move with wall interaction;
-//! * `pressure_pcg`: one Jacobi-PCG pressure solve (tolerance 1e-10);
+//! * `pressure_pcg`: one pressure solve (CG with the multigrid V-cycle,
+//!   tolerance 1e-10);
 //! * `packing_solve`: the implicit particle-stress solve (Newton + PCG) on a
 //!   synthetic sediment;
 //! * `stream`: STREAM-like copy and triad over three arrays much larger than

@@ -557,8 +557,9 @@ def main():
                       f"{rss / 2**20:.0f}" if rss else "–", f"{rss / p:.0f}" if rss else "–",
                       f"{chk.get('est_mib', '–')}"])
     w("Time per step: the stage timers without output, times the process's CPU/wall "
-      "ratio (shown). The pressure CG needs more iterations on a larger grid (Jacobi "
-      "preconditioning), so its cost per parcel grows; the column without it shows the "
+      "ratio (shown). The pressure CG is preconditioned by one aggregation-multigrid "
+      "V-cycle (src/fluid/multigrid.rs); the CG-iterations column shows how its "
+      "iterations grow with the grid, and the column without the pressure solve the "
       "parcel work alone.")
     w("")
     w(table(["target", "parcels", "cells", "steps", "setup [s]", "CPU/wall",

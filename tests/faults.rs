@@ -125,8 +125,10 @@ fn a_run_failing_mid_way_leaves_its_output_readable_and_says_why() {
     );
 }
 
-/// A genuine solver failure: the pressure solve capped at 20 iterations
-/// does not reach 1e-10 on the first step of the settling case.
+/// A genuine solver failure: the pressure solve capped at 5 iterations
+/// does not reach 1e-10 on the first step of the settling case (it takes
+/// about 20 there with the multigrid preconditioner; 20 was the cap here
+/// while the solve was Jacobi-preconditioned).
 #[test]
 fn a_solver_failure_exits_1_with_a_failed_summary() {
     let _g = serial();
@@ -137,7 +139,7 @@ fn a_solver_failure_exits_1_with_a_failed_summary() {
         settling(|t| {
             t.replace(
                 "pressure_max_iterations = 2000",
-                "pressure_max_iterations = 20",
+                "pressure_max_iterations = 5",
             )
         }),
     )
@@ -160,7 +162,7 @@ fn a_solver_failure_exits_1_with_a_failed_summary() {
     assert_readable_up_to_the_failure(&out, 1, 1);
     let s = summary(&out);
     assert_eq!(s["status"], "failed");
-    assert!(s["error"].as_str().unwrap().contains("after 20 iterations"));
+    assert!(s["error"].as_str().unwrap().contains("after 5 iterations"));
 }
 
 #[test]

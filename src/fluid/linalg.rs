@@ -82,8 +82,9 @@ pub struct PcgOutcome {
     pub breakdown: bool,
 }
 
-/// Jacobi-preconditioned conjugate gradients, the one solver of the
-/// pressure correction and of the implicit particle stress: solves A x = b
+/// Preconditioned conjugate gradients, the one solver of the pressure
+/// correction (multigrid-preconditioned) and of the implicit particle
+/// stress (Jacobi): solves A x = b
 /// from x = 0, `apply(s, q)` writing q = A s and `precond(r, z)` z = M⁻¹ r,
 /// until ‖r‖/‖b‖ ≤ `tol` or `max_iter` iterations. The reductions are
 /// [`Reducer`]'s, so the iterates are the same bits for any thread count.

@@ -29,9 +29,12 @@
 //! is linear in it); the correction `u = û − d (θf + C) ∇p'`,
 //! `d = 1/(ρθf/Δt + β)`, includes the parcels' reaction to the new pressure,
 //! and the pressure operator their own response to it (`solids_mobility`).
-//! It is solved for `p'` by Jacobi-preconditioned conjugate gradients.
+//! It is solved for `p'` by conjugate gradients preconditioned with one
+//! aggregation-multigrid V-cycle ([`multigrid`]; Jacobi on grids too small
+//! to coarsen).
 
 pub mod linalg;
+pub mod multigrid;
 mod state;
 
 use crate::grid::Grid;
@@ -114,6 +117,8 @@ pub struct Fluid {
     pp: Vec<f64>,
     pcg: PcgWork,
     diag: Vec<f64>,
+    /// The pressure solve's multigrid preconditioner.
+    mg: multigrid::Multigrid,
     red: Reducer,
     /// Iterations and final relative residual of the last pressure solve.
     pub last_iterations: usize,
@@ -222,6 +227,10 @@ impl Fluid {
             pp: vec![0.0; nc],
             pcg: PcgWork::new(nc),
             diag: vec![0.0; nc],
+            mg: multigrid::Multigrid::new(
+                grid.n,
+                [0, 1, 2].map(|a| matches!(bc[a][0], Boundary::Periodic)),
+            ),
             red: Reducer::default(),
             last_iterations: 0,
             last_residual: 0.0,
@@ -815,6 +824,62 @@ impl Fluid {
         Ok(self.last_iterations)
     }
 
+    /// Bytes held by the pressure solve's multigrid levels.
+    pub fn multigrid_bytes(&self) -> usize {
+        self.mg.bytes()
+    }
+
+    /// The pressure operator as the multigrid's finest level: per cell the
+    /// coefficient of the face to its `+a` neighbour (the periodic image
+    /// past the last cell; zero past a wall end) and the outlet faces' sum.
+    fn fill_multigrid(&self, grid: &Grid, mg: &mut multigrid::Multigrid) {
+        let kf = &self.kf;
+        let bc = self.bc;
+        let n = grid.n;
+        mg.set_operator(|kp, ghost| {
+            let stride = [1, n[0], n[0] * n[1]];
+            let face_dims = [0, 1, 2].map(|a| grid.face_dims(a));
+            let periodic = [0, 1, 2].map(|a| matches!(bc[a][0], Boundary::Periodic));
+            let outlet = [0, 1, 2]
+                .map(|a| [0, 1].map(|s| matches!(bc[a][s], Boundary::PressureOutlet { .. })));
+            let [k0, k1, k2] = kp;
+            let nx = n[0];
+            k0.par_chunks_mut(nx)
+                .zip(k1.par_chunks_mut(nx))
+                .zip(k2.par_chunks_mut(nx))
+                .zip(ghost.par_chunks_mut(nx))
+                .with_min_len((MIN_LEN / nx).max(1))
+                .enumerate()
+                .for_each(|(row, (((r0, r1), r2), rg))| {
+                    let (j, kk) = (row % n[1], row / n[1]);
+                    for i in 0..nx {
+                        let ijk = [i, j, kk];
+                        let mut k = [0.0; 3];
+                        let mut gs = 0.0;
+                        for a in 0..3 {
+                            let fd = face_dims[a];
+                            let f_lo = ijk[0] + fd[0] * (ijk[1] + fd[1] * ijk[2]);
+                            let ka = &kf[a];
+                            let ia = ijk[a];
+                            if ia + 1 < n[a] {
+                                k[a] = ka[f_lo + stride[a]];
+                            } else if periodic[a] {
+                                if n[a] > 1 {
+                                    k[a] = ka[f_lo - (n[a] - 1) * stride[a]];
+                                }
+                            } else if outlet[a][1] {
+                                gs += ka[f_lo + stride[a]];
+                            }
+                            if ia == 0 && !periodic[a] && outlet[a][0] {
+                                gs += ka[f_lo];
+                            }
+                        }
+                        (r0[i], r1[i], r2[i], rg[i]) = (k[0], k[1], k[2], gs);
+                    }
+                });
+        });
+    }
+
     fn solve_pressure(
         &mut self,
         grid: &Grid,
@@ -822,7 +887,9 @@ impl Fluid {
         max_iter: usize,
         dirichlet: bool,
     ) -> Result<(), FluidError> {
-        // Jacobi preconditioner: the diagonal of L.
+        // The multigrid V-cycle preconditions the solve on grids with a
+        // coarse level (src/fluid/multigrid.rs), Jacobi (the diagonal of L)
+        // on the smallest ones.
         let ones_like = {
             let mut diag = std::mem::take(&mut self.diag);
             let kf = &self.kf;
@@ -862,23 +929,41 @@ impl Fluid {
         self.diag = ones_like;
         let mut x = std::mem::take(&mut self.pp);
         let mut work = std::mem::take(&mut self.pcg);
+        let mut mg = std::mem::take(&mut self.mg);
+        let use_mg = mg.is_multilevel();
+        if use_mg {
+            self.fill_multigrid(grid, &mut mg);
+        }
         let diag = &self.diag;
         let this = &*self;
-        let out = pcg(
-            |s, q| this.apply_operator(grid, s, q),
-            |r, z| {
-                z.par_iter_mut()
-                    .with_min_len(MIN_LEN)
-                    .zip(r.par_iter())
-                    .zip(diag.par_iter())
-                    .for_each(|((z, r), d)| *z = r / d)
-            },
-            &self.rhs,
-            &mut x,
-            &mut work,
-            tol,
-            max_iter,
-        );
+        let out = if use_mg {
+            pcg(
+                |s, q| this.apply_operator(grid, s, q),
+                |r, z| mg.precondition(r, z),
+                &self.rhs,
+                &mut x,
+                &mut work,
+                tol,
+                max_iter,
+            )
+        } else {
+            pcg(
+                |s, q| this.apply_operator(grid, s, q),
+                |r, z| {
+                    z.par_iter_mut()
+                        .with_min_len(MIN_LEN)
+                        .zip(r.par_iter())
+                        .zip(diag.par_iter())
+                        .for_each(|((z, r), d)| *z = r / d)
+                },
+                &self.rhs,
+                &mut x,
+                &mut work,
+                tol,
+                max_iter,
+            )
+        };
+        self.mg = mg;
         self.last_iterations = out.iterations;
         self.last_residual = out.residual;
         if !out.bnorm.is_finite() {

@@ -37,6 +37,7 @@ impl Fluid {
             pp: _,
             pcg: _,
             diag: _,
+            mg: _,
             red: _,
             last_iterations,
             last_residual,

@@ -1715,6 +1715,10 @@ impl Simulation {
             // solids coefficient, flux and mobility, ∇p, ∇p°, û, d, K.
             per_cell += 8 * 9 + 3 * 13 * 8;
         }
+        if let Some(fl) = self.fluid.as_ref() {
+            // The pressure multigrid's levels (about 8/7 × 64 B per cell).
+            per_cell += fl.multigrid_bytes().div_ceil(self.grid.ncells().max(1));
+        }
         Memory {
             parcels: self.parcels.len(),
             cells: self.grid.ncells(),
