@@ -25,6 +25,8 @@
 # 6. the speed-up: the same cases with one thread, built from the baseline
 #    revision BENCH_BASELINE (default: the merge base with main; "none"
 #    skips it), exported with `git archive` and built in its own target dir;
+#    each baseline run is followed by a run of the current build, and the
+#    speed-up compares that adjacent pair;
 # 7. scripts/bench_report.py writes docs/performance.md from all of it.
 #
 # --quick: short criterion runs, scaling to 1e6 only, 32 MiB STREAM arrays
@@ -190,6 +192,9 @@ if [ "$base" != none ] && [ "$(git rev-parse "$base")" != "$(git rev-parse HEAD)
                 "$target/bench-baseline/release/cpfd" run "$path" --out "$out/baseline/$name/run" --quiet \
                 > "$out/baseline/$name/log.txt" 2>&1 || rc=$?
             [ "$rc" -eq 0 ] || notice "baseline run of $name failed (exit $rc)"
+            # The current build again, right after: the speed-up compares
+            # this adjacent pair (the machine's load drifts over the run).
+            run_cpfd "$path" "$out/paired/$name" 1
         done < "$out/cases.txt"
     else
         notice "baseline $base did not build (see baseline-build.txt): no speed-up"

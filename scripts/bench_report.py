@@ -460,24 +460,31 @@ def main():
         w("")
         w(f"## Speed-up against the baseline `{m['baseline'][:12]}`")
         w("")
-        w("The same cases with one thread, built from the baseline revision in the same run.")
+        w("The same cases with one thread, built from the baseline revision in the same run. "
+          "Each baseline run is followed at once by a run of the current build ('now'), "
+          "and the speed-up compares that adjacent pair; 'now, earlier run' is the current "
+          "build's one-thread run of the table above, a measure of the timing noise.")
         w("")
         rows = []
         for name, _ in cases:
             b = cpfd_case(os.path.join(out, "baseline", name))
-            c = cpfd1.get(name)
+            c = cpfd_case(os.path.join(out, "paired", name)) or cpfd1.get(name)
+            e = cpfd1.get(name)
             if not b or not c:
-                rows.append([name, "–", "–", "–", "–", "–"])
+                rows.append([name] + ["–"] * 7)
                 continue
             bs, cs = b["summary"], c["summary"]
             same = "yes" if bs["steps"] == cs["steps"] and bs["solids_mass_present"] == cs["solids_mass_present"] else "no"
             bc, cc = b["time"].get("cpu"), c["time"].get("cpu")
+            ec = e["time"].get("cpu") if e else None
             rows.append([name, fmt(bs["wall_time"]), fmt(cs["wall_time"]),
                          f"{bs['wall_time'] / cs['wall_time']:.2f}",
                          f"{bc / cc:.2f}" if bc and cc else "–",
-                         f"{b['cpu_loop'] / c['cpu_loop']:.2f}", same])
+                         f"{b['cpu_loop'] / c['cpu_loop']:.2f}",
+                         fmt(ec) if ec else "–", same])
         w(table(["case", "baseline wall [s]", "now wall [s]", "speed-up (wall)",
-                 "speed-up (CPU)", "speed-up (time loop, CPU)", "same steps and solids mass"], rows))
+                 "speed-up (CPU)", "speed-up (time loop, CPU)", "now, earlier run: CPU [s]",
+                 "same steps and solids mass"], rows))
         w("")
         w("On a loaded machine the two runs met different loads: the CPU columns are the "
           "comparable ones.")
