@@ -140,7 +140,7 @@ impl Resolution {
 /// Beverloo's with the conical correction [%]. The grid and parcel ladders
 /// of that study move the rate away from Beverloo's; only the step brings it
 /// closer.
-pub const HOPPER_DT_LADDER: [(f64, f64); 3] = [(0.5e-3, 81.0), (0.25e-3, 60.1), (0.125e-3, 33.2)];
+pub const HOPPER_DT_LADDER: [(f64, f64); 3] = [(0.5e-3, 81.1), (0.25e-3, 58.6), (0.125e-3, 34.8)];
 
 /// The line `cpfd check` adds for a scene with friction on a particle
 /// stress (a hopper, a heap, a feeder): the presets are the settling
