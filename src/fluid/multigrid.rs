@@ -4,8 +4,9 @@
 //! `(L x)_c = g_c x_c + Σ_faces k_f (x_c − x_nb)` (`k_f` ≥ 0; zero through
 //! walls; `g_c` the outlet faces, where `p' = 0` beyond). Jacobi-
 //! preconditioned CG needs iterations in proportion to the grid's extent
-//! (113 per step at 1 800 cells, 308 at 198 000 in docs/performance.md's
-//! scaling runs). This preconditioner is one symmetric V-cycle:
+//! (113 per step at 1 800 cells, 308 at 198 450 in the scaling runs of
+//! docs/performance.md at 687a53c). This preconditioner is one symmetric
+//! V-cycle:
 //!
 //! * the coarse grids merge the cells in pairs along every axis with more
 //!   than two cells (2 × 2 × 2 blocks, a lone cell at an odd end), and the
