@@ -838,7 +838,6 @@ impl Fluid {
         let n = grid.n;
         mg.set_operator(|kp, ghost| {
             let stride = [1, n[0], n[0] * n[1]];
-            let face_dims = [0, 1, 2].map(|a| grid.face_dims(a));
             let periodic = [0, 1, 2].map(|a| matches!(bc[a][0], Boundary::Periodic));
             let outlet = [0, 1, 2]
                 .map(|a| [0, 1].map(|s| matches!(bc[a][s], Boundary::PressureOutlet { .. })));
@@ -857,8 +856,7 @@ impl Fluid {
                         let mut k = [0.0; 3];
                         let mut gs = 0.0;
                         for a in 0..3 {
-                            let fd = face_dims[a];
-                            let f_lo = ijk[0] + fd[0] * (ijk[1] + fd[1] * ijk[2]);
+                            let f_lo = grid.face(a, i, j, kk);
                             let ka = &kf[a];
                             let ia = ijk[a];
                             if ia + 1 < n[a] {
@@ -888,81 +886,74 @@ impl Fluid {
         dirichlet: bool,
     ) -> Result<(), FluidError> {
         // The multigrid V-cycle preconditions the solve on grids with a
-        // coarse level (src/fluid/multigrid.rs), Jacobi (the diagonal of L)
-        // on the smallest ones.
-        let ones_like = {
-            let mut diag = std::mem::take(&mut self.diag);
-            let kf = &self.kf;
-            let bc = self.bc;
-            diag.par_iter_mut().enumerate().for_each(|(c, dg)| {
-                let ijk = grid.cell_ijk(c);
-                let mut s = 0.0;
-                for a in 0..3 {
-                    let n = grid.n[a];
-                    let periodic = matches!(bc[a][0], Boundary::Periodic);
-                    let mut hi = ijk;
-                    hi[a] += 1;
-                    let f_lo = grid.face(a, ijk[0], ijk[1], ijk[2]);
-                    let mut f_hi = grid.face(a, hi[0], hi[1], hi[2]);
-                    if periodic && ijk[a] + 1 == n {
-                        let mut t = ijk;
-                        t[a] = 0;
-                        f_hi = grid.face(a, t[0], t[1], t[2]);
-                    }
-                    let lo_ok = ijk[a] > 0
-                        || periodic
-                        || matches!(bc[a][0], Boundary::PressureOutlet { .. });
-                    let hi_ok = ijk[a] + 1 < n
-                        || periodic
-                        || matches!(bc[a][1], Boundary::PressureOutlet { .. });
-                    if lo_ok {
-                        s += kf[a][f_lo];
-                    }
-                    if hi_ok {
-                        s += kf[a][f_hi];
-                    }
-                }
-                *dg = if s > 0.0 { s } else { 1.0 };
-            });
-            diag
-        };
-        self.diag = ones_like;
-        let mut x = std::mem::take(&mut self.pp);
-        let mut work = std::mem::take(&mut self.pcg);
+        // coarse level (src/fluid/multigrid.rs), Jacobi (the diagonal of L,
+        // computed only then) on the smallest ones.
         let mut mg = std::mem::take(&mut self.mg);
         let use_mg = mg.is_multilevel();
         if use_mg {
             self.fill_multigrid(grid, &mut mg);
+        } else {
+            let ones_like = {
+                let mut diag = std::mem::take(&mut self.diag);
+                let kf = &self.kf;
+                let bc = self.bc;
+                diag.par_iter_mut().enumerate().for_each(|(c, dg)| {
+                    let ijk = grid.cell_ijk(c);
+                    let mut s = 0.0;
+                    for a in 0..3 {
+                        let n = grid.n[a];
+                        let periodic = matches!(bc[a][0], Boundary::Periodic);
+                        let mut hi = ijk;
+                        hi[a] += 1;
+                        let f_lo = grid.face(a, ijk[0], ijk[1], ijk[2]);
+                        let mut f_hi = grid.face(a, hi[0], hi[1], hi[2]);
+                        if periodic && ijk[a] + 1 == n {
+                            let mut t = ijk;
+                            t[a] = 0;
+                            f_hi = grid.face(a, t[0], t[1], t[2]);
+                        }
+                        let lo_ok = ijk[a] > 0
+                            || periodic
+                            || matches!(bc[a][0], Boundary::PressureOutlet { .. });
+                        let hi_ok = ijk[a] + 1 < n
+                            || periodic
+                            || matches!(bc[a][1], Boundary::PressureOutlet { .. });
+                        if lo_ok {
+                            s += kf[a][f_lo];
+                        }
+                        if hi_ok {
+                            s += kf[a][f_hi];
+                        }
+                    }
+                    *dg = if s > 0.0 { s } else { 1.0 };
+                });
+                diag
+            };
+            self.diag = ones_like;
         }
+        let mut x = std::mem::take(&mut self.pp);
+        let mut work = std::mem::take(&mut self.pcg);
         let diag = &self.diag;
         let this = &*self;
-        let out = if use_mg {
-            pcg(
-                |s, q| this.apply_operator(grid, s, q),
-                |r, z| mg.precondition(r, z),
-                &self.rhs,
-                &mut x,
-                &mut work,
-                tol,
-                max_iter,
-            )
-        } else {
-            pcg(
-                |s, q| this.apply_operator(grid, s, q),
-                |r, z| {
+        let out = pcg(
+            |s, q| this.apply_operator(grid, s, q),
+            |r, z| {
+                if use_mg {
+                    mg.precondition(r, z)
+                } else {
                     z.par_iter_mut()
                         .with_min_len(MIN_LEN)
                         .zip(r.par_iter())
                         .zip(diag.par_iter())
                         .for_each(|((z, r), d)| *z = r / d)
-                },
-                &self.rhs,
-                &mut x,
-                &mut work,
-                tol,
-                max_iter,
-            )
-        };
+                }
+            },
+            &self.rhs,
+            &mut x,
+            &mut work,
+            tol,
+            max_iter,
+        );
         self.mg = mg;
         self.last_iterations = out.iterations;
         self.last_residual = out.residual;

@@ -321,6 +321,10 @@ impl Multigrid {
             let nc = last.coarse_dims();
             levels.push(Level::with_dims(nc, periodic));
         }
+        // A single grid would never be used (the solve takes Jacobi then).
+        if levels.len() == 1 {
+            levels.clear();
+        }
         Multigrid { levels }
     }
 
@@ -330,8 +334,8 @@ impl Multigrid {
     }
 
     /// Whether there is a coarse grid: a grid of at most [`COARSEST`]
-    /// cells (or one no axis of which has more than two) has none, and is
-    /// solved with the Jacobi preconditioner instead.
+    /// cells (or one no axis of which has more than two) has none, holds no
+    /// levels, and is solved with the Jacobi preconditioner instead.
     pub fn is_multilevel(&self) -> bool {
         self.levels.len() > 1
     }

@@ -539,12 +539,11 @@ impl Packing {
                 .zip(ts.par_iter())
                 .zip(active.par_iter())
                 .for_each(|(((t, th), &star), &act)| {
-                    let from_star = harris_crighton::stress(st, star);
                     if any && act && *t > 0.0 {
                         *th = harris_crighton::inverse(st, *t, star);
                     } else {
                         *th = star;
-                        *t = from_star;
+                        *t = harris_crighton::stress(st, star);
                     }
                 });
         }
@@ -855,9 +854,9 @@ mod tests {
         }
     }
 
-    /// The warm start: a resting layer that the next step compresses a
-    /// little (θ* just above the last solve's θ̂) starts from the last
-    /// stress, below τ(θ*), reaches the same solution as a cold start to the
+    /// The warm start: a resting layer whose prediction θ* is 1e-5 above the
+    /// last solve's (a bed compressed by about the same amount every step)
+    /// starts from the last stress, reaches the same solution as a cold start to the
     /// Newton tolerance, in fewer iterations, and keeps the solids volume.
     /// Reference: the discrete equation has one solution; the start only
     /// changes the path to it.
