@@ -193,6 +193,83 @@ pub fn sync_periodic_faces(grid: &Grid, a: usize, field: &mut [f64]) {
     }
 }
 
+/// What the pressure-correction operator couples a cell to across one of
+/// its faces: the single description of the boundaries that the operator
+/// (its general path), the Jacobi diagonal and the multigrid's finest level
+/// all read.
+#[derive(Clone, Copy)]
+enum Across {
+    /// A cell of the grid (the periodic image past an end), through `face`.
+    Cell { face: usize, cell: usize },
+    /// A pressure outlet: `p' = 0` beyond `face`.
+    Outlet { face: usize },
+    /// A wall, or a periodic axis one cell long (the cell is its own image:
+    /// no coupling).
+    Closed,
+}
+
+/// The ends of one axis as the pressure-correction operator sees them.
+#[derive(Clone, Copy)]
+struct AxisEnds {
+    /// Cells along the axis.
+    n: usize,
+    /// The index step along the axis: the same for the cells and for the
+    /// faces normal to it (whose lattice only grows along the axis).
+    stride: usize,
+    periodic: bool,
+    /// The low / high end is a pressure outlet.
+    outlet: [bool; 2],
+}
+
+impl AxisEnds {
+    fn of(grid: &Grid, bc: &[[Boundary; 2]; 3]) -> [AxisEnds; 3] {
+        let stride = [1, grid.n[0], grid.n[0] * grid.n[1]];
+        [0, 1, 2].map(|a| AxisEnds {
+            n: grid.n[a],
+            stride: stride[a],
+            periodic: matches!(bc[a][0], Boundary::Periodic),
+            outlet: [0, 1].map(|s| matches!(bc[a][s], Boundary::PressureOutlet { .. })),
+        })
+    }
+
+    /// [`Across`] the face on `side` (0 low, 1 high) of cell `c`, the
+    /// `ia`-th along this axis, whose low face on it is `f_lo`.
+    #[inline(always)]
+    fn across(&self, ia: usize, c: usize, f_lo: usize, side: usize) -> Across {
+        let (n, s) = (self.n, self.stride);
+        if side == 0 && ia > 0 {
+            Across::Cell {
+                face: f_lo,
+                cell: c - s,
+            }
+        } else if side == 1 && ia + 1 < n {
+            Across::Cell {
+                face: f_lo + s,
+                cell: c + s,
+            }
+        } else if self.periodic {
+            // The image at the other end; face n is the alias of face 0.
+            match (n > 1, side) {
+                (false, _) => Across::Closed,
+                (true, 0) => Across::Cell {
+                    face: f_lo,
+                    cell: c + (n - 1) * s,
+                },
+                (true, _) => Across::Cell {
+                    face: f_lo - (n - 1) * s,
+                    cell: c - (n - 1) * s,
+                },
+            }
+        } else if self.outlet[side] {
+            Across::Outlet {
+                face: f_lo + side * s,
+            }
+        } else {
+            Across::Closed
+        }
+    }
+}
+
 impl Fluid {
     pub fn new(grid: &Grid, spec: &FluidSpec, bc: [[Boundary; 2]; 3], gravity: Vec3) -> Self {
         let nc = grid.ncells();
@@ -717,18 +794,12 @@ impl Fluid {
     /// integer division (the CG's hot loop).
     fn apply_operator(&self, grid: &Grid, x: &[f64], y: &mut [f64]) {
         let kf = &self.kf;
-        let bc = self.bc;
         let (nx, ny, nz) = (grid.n[0], grid.n[1], grid.n[2]);
         let plane = nx * ny;
         let [kx, ky, kz] = [&kf[0], &kf[1], &kf[2]];
-        // Per axis: the index step along it (the same for the cells and for
-        // the faces normal to it, whose lattice only grows along the axis),
-        // the face lattice's dimensions, periodicity and the ends' outlets.
-        let stride = [1, nx, plane];
+        // Per axis: the face lattice's dimensions and the ends.
         let face_dims = [0, 1, 2].map(|a| grid.face_dims(a));
-        let periodic = [0, 1, 2].map(|a| matches!(bc[a][0], Boundary::Periodic));
-        let outlet =
-            [0, 1, 2].map(|a| [0, 1].map(|s| matches!(bc[a][s], Boundary::PressureOutlet { .. })));
+        let ends = AxisEnds::of(grid, &self.bc);
         y.par_chunks_mut(nx)
             .with_min_len((MIN_LEN / nx).max(1))
             .enumerate()
@@ -781,26 +852,15 @@ impl Fluid {
                     let xc = x[c];
                     let mut acc = 0.0;
                     for a in 0..3 {
-                        let (n, ia, cs) = (grid.n[a], ijk[a], stride[a]);
                         let fd = face_dims[a];
                         let f_lo = i + fd[0] * (j + fd[1] * k);
                         let ka = &kf[a];
-                        // Low face: the neighbour, the periodic image, an
-                        // outlet (p' = 0 beyond) or a wall.
-                        if ia > 0 {
-                            acc += ka[f_lo] * (xc - x[c - cs]);
-                        } else if periodic[a] {
-                            acc += ka[f_lo] * (xc - x[c + (n - 1) * cs]);
-                        } else if outlet[a][0] {
-                            acc += ka[f_lo] * xc;
-                        }
-                        // High face (face n is the alias of face 0 on a periodic axis).
-                        if ia + 1 < n {
-                            acc += ka[f_lo + cs] * (xc - x[c + cs]);
-                        } else if periodic[a] {
-                            acc += ka[f_lo - (n - 1) * cs] * (xc - x[c - (n - 1) * cs]);
-                        } else if outlet[a][1] {
-                            acc += ka[f_lo + cs] * xc;
+                        for side in 0..2 {
+                            match ends[a].across(ijk[a], c, f_lo, side) {
+                                Across::Cell { face, cell } => acc += ka[face] * (xc - x[cell]),
+                                Across::Outlet { face } => acc += ka[face] * xc,
+                                Across::Closed => {}
+                            }
                         }
                     }
                     *yc = acc;
@@ -833,14 +893,17 @@ impl Fluid {
     /// coefficient of the face to its `+a` neighbour (the periodic image
     /// past the last cell; zero past a wall end) and the outlet faces' sum.
     fn fill_multigrid(&self, grid: &Grid, mg: &mut multigrid::Multigrid) {
+        mg.set_operator(|kp, ghost| self.multigrid_links(grid, kp, ghost));
+    }
+
+    /// Per cell, into `kp[a]`, the coefficient of the face to its `+a`
+    /// neighbour (the periodic image past the last cell; zero past a wall
+    /// end) and into `ghost` the sum over its outlet faces.
+    fn multigrid_links(&self, grid: &Grid, kp: &mut [Vec<f64>; 3], ghost: &mut [f64]) {
         let kf = &self.kf;
-        let bc = self.bc;
         let n = grid.n;
-        mg.set_operator(|kp, ghost| {
-            let stride = [1, n[0], n[0] * n[1]];
-            let periodic = [0, 1, 2].map(|a| matches!(bc[a][0], Boundary::Periodic));
-            let outlet = [0, 1, 2]
-                .map(|a| [0, 1].map(|s| matches!(bc[a][s], Boundary::PressureOutlet { .. })));
+        let ends = AxisEnds::of(grid, &self.bc);
+        {
             let [k0, k1, k2] = kp;
             let nx = n[0];
             k0.par_chunks_mut(nx)
@@ -853,28 +916,48 @@ impl Fluid {
                     let (j, kk) = (row % n[1], row / n[1]);
                     for i in 0..nx {
                         let ijk = [i, j, kk];
+                        let c = row * nx + i;
                         let mut k = [0.0; 3];
                         let mut gs = 0.0;
                         for a in 0..3 {
                             let f_lo = grid.face(a, i, j, kk);
                             let ka = &kf[a];
-                            let ia = ijk[a];
-                            if ia + 1 < n[a] {
-                                k[a] = ka[f_lo + stride[a]];
-                            } else if periodic[a] {
-                                if n[a] > 1 {
-                                    k[a] = ka[f_lo - (n[a] - 1) * stride[a]];
-                                }
-                            } else if outlet[a][1] {
-                                gs += ka[f_lo + stride[a]];
+                            let at = |side| ends[a].across(ijk[a], c, f_lo, side);
+                            // The +a neighbour's coefficient (the −a one is
+                            // that neighbour's +a link); outlets on either side.
+                            match at(1) {
+                                Across::Cell { face, .. } => k[a] = ka[face],
+                                Across::Outlet { face } => gs += ka[face],
+                                Across::Closed => {}
                             }
-                            if ia == 0 && !periodic[a] && outlet[a][0] {
-                                gs += ka[f_lo];
+                            if let Across::Outlet { face } = at(0) {
+                                gs += ka[face];
                             }
                         }
                         (r0[i], r1[i], r2[i], rg[i]) = (k[0], k[1], k[2], gs);
                     }
                 });
+        }
+    }
+
+    /// The diagonal of the pressure operator L into `diag` (1 where it is
+    /// zero): the Jacobi preconditioner.
+    fn jacobi_diagonal(&self, grid: &Grid, diag: &mut [f64]) {
+        let kf = &self.kf;
+        let ends = AxisEnds::of(grid, &self.bc);
+        diag.par_iter_mut().enumerate().for_each(|(c, dg)| {
+            let ijk = grid.cell_ijk(c);
+            let mut s = 0.0;
+            for a in 0..3 {
+                let f_lo = grid.face(a, ijk[0], ijk[1], ijk[2]);
+                for side in 0..2 {
+                    match ends[a].across(ijk[a], c, f_lo, side) {
+                        Across::Cell { face, .. } | Across::Outlet { face } => s += kf[a][face],
+                        Across::Closed => {}
+                    }
+                }
+            }
+            *dg = if s > 0.0 { s } else { 1.0 };
         });
     }
 
@@ -893,43 +976,9 @@ impl Fluid {
         if use_mg {
             self.fill_multigrid(grid, &mut mg);
         } else {
-            let ones_like = {
-                let mut diag = std::mem::take(&mut self.diag);
-                let kf = &self.kf;
-                let bc = self.bc;
-                diag.par_iter_mut().enumerate().for_each(|(c, dg)| {
-                    let ijk = grid.cell_ijk(c);
-                    let mut s = 0.0;
-                    for a in 0..3 {
-                        let n = grid.n[a];
-                        let periodic = matches!(bc[a][0], Boundary::Periodic);
-                        let mut hi = ijk;
-                        hi[a] += 1;
-                        let f_lo = grid.face(a, ijk[0], ijk[1], ijk[2]);
-                        let mut f_hi = grid.face(a, hi[0], hi[1], hi[2]);
-                        if periodic && ijk[a] + 1 == n {
-                            let mut t = ijk;
-                            t[a] = 0;
-                            f_hi = grid.face(a, t[0], t[1], t[2]);
-                        }
-                        let lo_ok = ijk[a] > 0
-                            || periodic
-                            || matches!(bc[a][0], Boundary::PressureOutlet { .. });
-                        let hi_ok = ijk[a] + 1 < n
-                            || periodic
-                            || matches!(bc[a][1], Boundary::PressureOutlet { .. });
-                        if lo_ok {
-                            s += kf[a][f_lo];
-                        }
-                        if hi_ok {
-                            s += kf[a][f_hi];
-                        }
-                    }
-                    *dg = if s > 0.0 { s } else { 1.0 };
-                });
-                diag
-            };
-            self.diag = ones_like;
+            let mut diag = std::mem::take(&mut self.diag);
+            self.jacobi_diagonal(grid, &mut diag);
+            self.diag = diag;
         }
         let mut x = std::mem::take(&mut self.pp);
         let mut work = std::mem::take(&mut self.pcg);
@@ -1091,41 +1140,106 @@ mod tests {
             .collect()
     }
 
-    /// The operator's inner-row and boundary paths give the reference sum's
-    /// bits, with walls, periodic axes and outlets, on grids thin and wide.
-    #[test]
-    fn pressure_operator_is_bitwise_the_per_cell_sum() {
+    /// Grids thin and wide with walls, periodic axes (one cell long too)
+    /// and outlets.
+    fn operator_cases() -> Vec<([usize; 3], [[Boundary; 2]; 3])> {
         let (wall, per, out) = (
             Boundary::Wall,
             Boundary::Periodic,
             Boundary::PressureOutlet { pressure: 0.0 },
         );
+        vec![
+            ([5, 4, 6], [[wall, wall], [wall, wall], [wall, out]]),
+            ([6, 5, 7], [[per, per], [wall, wall], [out, out]]),
+            ([4, 6, 5], [[out, wall], [per, per], [per, per]]),
+            ([1, 1, 9], [[wall, wall], [wall, wall], [wall, out]]),
+            ([2, 3, 4], [[per, per], [out, wall], [wall, wall]]),
+            ([1, 1, 8], [[per, per], [per, per], [wall, out]]),
+            ([3, 1, 4], [[wall, out], [per, per], [out, wall]]),
+        ]
+    }
+
+    /// A fluid on the grid `n` with boundaries `bc`, its face coefficients
+    /// and a vector `x` filled with a fixed pseudo-random sequence.
+    fn operator_fixture(n: [usize; 3], bc: [[Boundary; 2]; 3]) -> (Grid, Fluid, Vec<f64>) {
         let spec = FluidSpec {
             density: 1000.0,
             viscosity: 1e-3,
             initial_velocity: [0.0; 3],
             wall_slip: WallSlip::NoSlip,
         };
-        let cases: [([usize; 3], [[Boundary; 2]; 3]); 5] = [
-            ([5, 4, 6], [[wall, wall], [wall, wall], [wall, out]]),
-            ([6, 5, 7], [[per, per], [wall, wall], [out, out]]),
-            ([4, 6, 5], [[out, wall], [per, per], [per, per]]),
-            ([1, 1, 9], [[wall, wall], [wall, wall], [wall, out]]),
-            ([2, 3, 4], [[per, per], [out, wall], [wall, wall]]),
-        ];
-        for (n, bc) in cases {
-            let periodic = [0, 1, 2].map(|a| matches!(bc[a][0], Boundary::Periodic));
-            let grid = Grid::new([0.0; 3], [1.0, 2.0, 3.0], n, periodic);
-            let mut f = Fluid::new(&grid, &spec, bc, [0.0, 0.0, -9.81]);
-            let mut r = 0.123_f64;
-            let mut next = || {
-                r = (r * 3.7 + 0.31).fract();
-                r
-            };
-            for a in 0..3 {
-                f.kf[a].iter_mut().for_each(|k| *k = 0.5 + next());
+        let periodic = [0, 1, 2].map(|a| matches!(bc[a][0], Boundary::Periodic));
+        let grid = Grid::new([0.0; 3], [1.0, 2.0, 3.0], n, periodic);
+        let mut f = Fluid::new(&grid, &spec, bc, [0.0, 0.0, -9.81]);
+        let mut r = 0.123_f64;
+        let mut next = || {
+            r = (r * 3.7 + 0.31).fract();
+            r
+        };
+        for a in 0..3 {
+            f.kf[a].iter_mut().for_each(|k| *k = 0.5 + next());
+        }
+        let x: Vec<f64> = (0..grid.ncells()).map(|_| next() - 0.5).collect();
+        (grid, f, x)
+    }
+
+    /// The Jacobi preconditioner is L's diagonal, `(L e_c)_c`, and the
+    /// multigrid's finest level (the `+a` links and the outlet sums) is L
+    /// itself: `L x` rebuilt from the links equals the operator's to
+    /// round-off. Reference: the operator, checked against the per-cell sum
+    /// above. (Before the three shared `AxisEnds::across`, the diagonal
+    /// counted the face of a periodic axis one cell long twice, a coupling
+    /// of the cell to itself that L does not have.)
+    #[test]
+    fn jacobi_diagonal_and_multigrid_links_are_the_operator() {
+        for (n, bc) in operator_cases() {
+            let (grid, f, x) = operator_fixture(n, bc);
+            let nc = grid.ncells();
+            let mut diag = vec![0.0; nc];
+            f.jacobi_diagonal(&grid, &mut diag);
+            let (mut e, mut y) = (vec![0.0; nc], vec![0.0; nc]);
+            for c in 0..nc {
+                e[c] = 1.0;
+                f.apply_operator(&grid, &e, &mut y);
+                e[c] = 0.0;
+                let want = if y[c] > 0.0 { y[c] } else { 1.0 };
+                assert_eq!(diag[c], want, "grid {n:?}, cell {c}");
             }
-            let x: Vec<f64> = (0..grid.ncells()).map(|_| next() - 0.5).collect();
+            let mut kp = [0, 1, 2].map(|_| vec![0.0; nc]);
+            let mut ghost = vec![0.0; nc];
+            f.multigrid_links(&grid, &mut kp, &mut ghost);
+            let mut from_links: Vec<f64> = (0..nc).map(|c| ghost[c] * x[c]).collect();
+            for c in 0..nc {
+                let ijk = grid.cell_ijk(c);
+                for a in 0..3 {
+                    let mut t = ijk;
+                    t[a] = (t[a] + 1) % n[a];
+                    let nb = grid.cell(t[0], t[1], t[2]);
+                    let k = kp[a][c];
+                    if k != 0.0 {
+                        from_links[c] += k * (x[c] - x[nb]);
+                        from_links[nb] += k * (x[nb] - x[c]);
+                    }
+                }
+            }
+            f.apply_operator(&grid, &x, &mut y);
+            for c in 0..nc {
+                assert!(
+                    (from_links[c] - y[c]).abs() <= 1e-12 * (1.0 + y[c].abs()),
+                    "grid {n:?}, cell {c}: links {} vs operator {}",
+                    from_links[c],
+                    y[c]
+                );
+            }
+        }
+    }
+
+    /// The operator's inner-row and boundary paths give the reference sum's
+    /// bits, with walls, periodic axes and outlets, on grids thin and wide.
+    #[test]
+    fn pressure_operator_is_bitwise_the_per_cell_sum() {
+        for (n, bc) in operator_cases() {
+            let (grid, f, x) = operator_fixture(n, bc);
             let mut y = vec![0.0; grid.ncells()];
             f.apply_operator(&grid, &x, &mut y);
             let want = reference(&f, &grid, &x);
