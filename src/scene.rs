@@ -214,7 +214,7 @@ pub struct StressSpec {
     pub theta_cp: f64,
     /// Small constant ε of the denominator floor [-].
     pub epsilon: f64,
-    /// One-sided stress force (`[stress] one_sided`, opt-in): the stress
+    /// One-sided stress force (`[stress] one_sided`, on unless the case sets it false): the stress
     /// gradient does not act on a parcel that moves along it faster than it
     /// would move the parcel in one step (`v · s > |s|² Δt`, the trial
     /// velocity `v`, the force per mass `s`) while the parcel's cell is below

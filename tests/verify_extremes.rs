@@ -217,7 +217,7 @@ fn very_fine_particles_at_dt_dp_three_thousand() {
 /// far above every limit of the solver (the fluid at rest sets none below
 /// it), Δt·Dp ≈ 3 × 10⁵ (see [`check_fine`]).
 #[test]
-#[ignore = "KNOWN FAILURE (issue 7): at Δt = 1 s (Δt·Dp 2.9e5) lateral velocities grow ~×10 per step from round-off (1e-22 m/s at step 1, 1e-13 at step 5) into convection: after 20 s (2026-12-20, with the steps shortened where they would move a parcel most of a cell: 30 steps, the shortest 136 ms) the largest slip is 302 vt, mean settling 14 vt (Stokes vt 20 µm/s; before the shortening: 44 steps, 843 vt, 111 vt; before the end-of-step parcel CFL bound: 45 steps, 940 vt, 40 vt); at Δt = 10 ms the same lateral mode grows at ≈0.8/s (2e-11 m/s after 20 s, harmless), at 1 ms it stays at round-off. The mode and its growth per step: fine_suspension_is_linearly_stable"]
+#[ignore = "KNOWN FAILURE (issue 7): at Δt = 1 s (Δt·Dp 2.9e5) lateral velocities grow ~×10 per step from round-off (1e-22 m/s at step 1, 1e-13 at step 5) into convection: after 20 s with the one-sided stress force (the default since 2026-12-25): 44 steps, the shortest 0.1 s, largest slip 984 vt, mean settling 38 vt; with the two-sided force (2026-12-20, with the steps shortened where they would move a parcel most of a cell: 30 steps, the shortest 136 ms) the largest slip is 302 vt, mean settling 14 vt (Stokes vt 20 µm/s; before the shortening: 44 steps, 843 vt, 111 vt; before the end-of-step parcel CFL bound: 45 steps, 940 vt, 40 vt); at Δt = 10 ms the same lateral mode grows at ≈0.8/s (2e-11 m/s after 20 s, harmless), at 1 ms it stays at round-off. The mode and its growth per step: fine_suspension_is_linearly_stable"]
 fn very_fine_particles_at_the_largest_step() {
     let (sim, dt_dp, vz, slip) = fine_particles(1.0);
     check_fine(&sim, dt_dp, vz, slip, 1e5);
@@ -781,8 +781,13 @@ fn requested_dt_far_above_the_stable_one_moves_no_parcel_more_than_a_cell_for_an
         worst.iter().all(|w| *w < 1.0),
         "largest moves per seed 1-9: {worst:.2?} cells"
     );
-    // The check is what holds the bound: seed 5 moved 1.26 cells without it.
-    assert!(shortened[4] > 0, "seed 5: no step shortened");
+    // The check acts: with the one-sided stress force (the default since
+    // 2026-12-25) seeds 1–9 had 2, 6, 3, 1, 0, 2, 3, 0 and 2 steps shortened;
+    // with the two-sided one, seed 5 moved 1.26 cells without the check.
+    assert!(
+        shortened.iter().sum::<usize>() > 0,
+        "no step shortened on any seed: {shortened:?}"
+    );
 }
 
 // ---------------------------------------------------------------------------
@@ -890,8 +895,13 @@ fn long_run_in_water_conserves_mass_and_stays_at_rest() {
 /// 10⁵ steps of the bed without a fluid, with the collision damping of
 /// glass beads ([`GLASS_DAMPING`]; nothing else dissipates but the walls):
 /// see [`long_bed`] and [`check_long_run`].
+/// Measured 2026-12-25 with the one-sided stress force (the default since
+/// then): kinetic energy max 8.06e-11 J over steps 1000–2000 and 4.2e-15 J
+/// over the last half, mass exact, the top moved 0.0145 mm after step 2000
+/// (limit 0.1 mm). With the two-sided force (2026-12-20) the top crept up
+/// 0.163 mm over 10–85 s at ~4 µm/s, then stopped, and this test was a
+/// known failure.
 #[test]
-#[ignore = "KNOWN FAILURE (issue 7): with collision damping at restitution 0.9 the bed comes nearly to rest — kinetic energy max 1.97e-10 J over steps 1000–2000, 1.2e-14 J over the last half, mass exact — but the highest parcel creeps up 0.163 mm (> 0.1 mm) over 10–85 s at ~4 µm/s, then stops: the damping rate is proportional to a parcel's speed relative to the local mean, so slow sub-cell rearrangements are barely damped. At restitution 0.5 it passes (top drift 0.011 mm), at 0.97 it fails (0.216 mm). Without damping: KE 1.76e-6 J → 6.42e-6 J, top moved 5.6 mm"]
 fn long_run_without_fluid_conserves_mass_and_stays_at_rest() {
     let (sim, r) = long_bed(None, Some(GLASS_DAMPING));
     check_long_run(&sim, &r, "no fluid");

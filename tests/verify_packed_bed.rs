@@ -95,17 +95,19 @@ fn packed_bed_stays_put_and_stress_carries_buoyant_weight() {
 /// close pack) and targets.md ("Hopper discharge": before the orifice opens
 /// the gas pressure is ρf g z of air, not a sand head), with ρf = 1.2 kg/m³
 /// and the top outlet at 0 Pa.
+/// With the default one-sided stress force (`[stress] one_sided`), a rule
+/// that frees grains from the stress while they leave packed sand: it must
+/// not free the grains of a bed at rest.
 #[test]
 fn sand_bed_in_air_comes_to_rest_and_the_air_is_hydrostatic() {
-    sand_bed_in_air(false);
+    sand_bed_in_air(true);
 }
 
-/// The same bed and checks with the opt-in one-sided stress force
-/// (`[stress] one_sided`): a rule that frees grains from the stress while
-/// they leave packed sand must not free the grains of a bed at rest.
+/// The same bed and checks with the two-sided stress force
+/// (`one_sided = false`, method.md E12 as written).
 #[test]
-fn sand_bed_in_air_comes_to_rest_with_the_one_sided_stress() {
-    sand_bed_in_air(true);
+fn sand_bed_in_air_comes_to_rest_with_the_two_sided_stress() {
+    sand_bed_in_air(false);
 }
 
 /// The same with `[stress] realised_operator` (see tests/verify_stress_realisation.rs).

@@ -453,9 +453,13 @@ fn ci_pile_without_friction_slumps() {
 }
 
 /// Reference: targets.md "Angle of repose" (dry sand 30–35°; accepted
-/// 25°–40°), held for at least five formation times within 2°.
+/// 25°–40°), held for at least five formation times within 2°. Measured
+/// 2026-12-25 with the one-sided stress force as the default: the heap
+/// forms 1.48 s after the gate opens at 28.5° / 27.8° (left / right) and
+/// stands at 30.0° / 28.0° at 9 s (6.0 formation times). With the
+/// two-sided force (306ae57) it formed at 17.8° / 21.8° and crept to
+/// 28.0° / 25.0° by 6 s.
 #[test]
-#[ignore = "KNOWN FAILURE (issue 5), measured 2026-12-20 at 306ae57 (the stress solve warm-started, the pressure solve multigrid-preconditioned: new last bits): a heap stands, its apex at z = 2.14 cm from formation to 6 s, but it forms at 17.8° / 21.8° (left / right; kinetic energy below 1e-3 of its peak 0.84 s after the gate opened, angle at 1.0 s) and creeps to 28.0° / 25.0° at 6 s, a change of 6.7° (> 2°) and the left flank below 25° when formed. Before (656c6e5): 24.6° / 20.7° at 6 s, the left flank creeping; (d38bc91): 23.8° / 22.8°, frozen from 2 s. With the one-sided stress force (docs/validation/hopper.md, 2026-12-20): 28.5° / 27.8° → 28.7° / 28.0°. Friction off: no heap (ci_pile_without_friction_slumps); 49 s on one thread"]
 fn ci_pile_angle_of_repose_is_25_to_40_degrees_and_holds() {
     let r = pile_run();
     let (tf, a1, t2, a2) = pile_angles(r);

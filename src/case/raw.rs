@@ -275,7 +275,7 @@ pub struct RawStress {
     pub beta: f64,
     pub theta_cp: f64,
     pub epsilon: f64,
-    #[serde(default)]
+    #[serde(default = "one_sided_default")]
     pub one_sided: bool,
     #[serde(default)]
     pub realised_operator: bool,
@@ -396,4 +396,10 @@ impl RawMonitor {
             | RawMonitor::SolidsExtent { name, .. } => name,
         }
     }
+}
+
+/// `[stress] one_sided` when the case leaves it out: on (see
+/// `StressSpec::one_sided` and docs/validation/hopper.md).
+fn one_sided_default() -> bool {
+    true
 }

@@ -467,16 +467,16 @@ fn stress_section() {
             beta: 3.0,
             theta_cp: 0.6,
             epsilon: 1e-7,
-            one_sided: false,
+            one_sided: true,
             realised_operator: false
         }
     );
     let opt = ok(&with(&format!(
-        "{full}one_sided = true\nrealised_operator = true\n"
+        "{full}one_sided = false\nrealised_operator = true\n"
     )))
     .stress
     .unwrap();
-    assert!(opt.one_sided && opt.realised_operator);
+    assert!(!opt.one_sided && opt.realised_operator);
     assert_err(
         &with(&format!("{full}realised_operator = \"yes\"\n")),
         &["realised_operator"],

@@ -157,7 +157,7 @@ pub fn hc_stress(ps: f64, beta: f64, theta_cp: f64) -> StressSpec {
         beta,
         theta_cp,
         epsilon: 1e-7,
-        one_sided: false,
+        one_sided: true,
         realised_operator: false,
     }
 }
