@@ -271,9 +271,9 @@ def hopper_section(w, cpfd, out, docs):
         + (
             "."
             if toward
-            else " (hopper.md, *Grid spacing, stress scale and grain size*, measures why: the "
-            "particle stress drops to the orifice's value over one cell, and a finer grid "
-            "sharpens that drop)."
+            else " (for the two-sided stress force, hopper.md, *Grid spacing, stress scale and "
+            "grain size*, measured why: the particle stress drops to the orifice's value over "
+            "one cell, and a finer grid sharpens that drop)."
         )
         + " Against the finest run the observed order between 3.33 and 2.5 mm is "
         f"{p[0]:.2f} (nan where the difference changes sign; with three grids the finest run "
@@ -330,18 +330,36 @@ def hopper_section(w, cpfd, out, docs):
         )
         + ("; " + " and ".join(hurts) + (" do not" if len(hurts) > 1 else " does not") + " (the tables above)" if hurts else "")
         + ". "
-        + (
-            "The hopper's rate is therefore not converged in Δt at the case's 0.5 ms (the "
-            "mapped θp scatters past close pack at the large step; docs/validation/hopper.md, "
-            "*Where the time-step dependence comes from*), and a rate from cpfd at the default "
-            "step is an upper bound. Use the smallest `max_dt` of this ladder for a hopper; the "
-            "excess left there is still the model's (docs/validation/hopper.md)."
-            if dt_helps
-            else "Until the model error is fixed (docs/validation/hopper.md) a hopper rate from "
-            "cpfd is an upper bound, and the cheapest setting that reproduces the finest run's "
-            "rate within the seed scatter is the one to use."
-        )
     )
+    everyone = grids + parcels + seeds + dts
+    errs = [r["err_beverloo"] for r in everyone]
+    lo, hi = min(errs), max(errs)
+    span = f"over the ladders the rate lies between {lo:+.0f} % and {hi:+.0f} % of Beverloo's"
+    if lo > 0:
+        bound = (
+            f"The rate is not converged in the knobs ({span}), and every setting is above "
+            "Beverloo's: until the model error is fixed (docs/validation/hopper.md) a hopper "
+            "rate from cpfd is an upper bound"
+            + (
+                f"; the smallest `max_dt` of this ladder comes closest ({dts[-1]['err_beverloo']:+.0f} %)."
+                if dt_helps
+                else ", and the cheapest setting that reproduces the finest run's rate within the seed scatter is the one to use."
+            )
+        )
+    elif hi < 0:
+        bound = (
+            f"The rate is not converged in the knobs ({span}), and every setting is below "
+            "Beverloo's: a hopper rate from cpfd is a lower bound until the model error is fixed "
+            "(docs/validation/hopper.md)."
+        )
+    else:
+        bound = (
+            f"The rate is not converged in the knobs: {span}, on both sides of it, so it is "
+            "neither an upper nor a lower bound, and one run's agreement with Beverloo is not "
+            "evidence of accuracy: where a rate matters, run two settings of each knob and "
+            "report the spread (docs/validation/hopper.md)."
+        )
+    w(bound)
     w("")
     return allp
 

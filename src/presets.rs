@@ -136,11 +136,9 @@ impl Resolution {
 
 /// The hopper study's time-step ladder (docs/accuracy-vs-cost.md, *The
 /// hopper*: `ci_hopper_sand.toml` at 2.5 mm and 8 parcels per cell, one
-/// knob at a time): `max_dt` [s] and the discharge rate's excess over
-/// Beverloo's with the conical correction [%]. The grid and parcel ladders
-/// of that study move the rate away from Beverloo's; only the step brings it
-/// closer.
-pub const HOPPER_DT_LADDER: [(f64, f64); 3] = [(0.5e-3, 81.1), (0.25e-3, 58.6), (0.125e-3, 34.8)];
+/// knob at a time): `max_dt` [s] and the discharge rate's deviation from
+/// Beverloo's with the conical correction [%].
+pub const HOPPER_DT_LADDER: [(f64, f64); 3] = [(0.5e-3, 9.0), (0.25e-3, -31.0), (0.125e-3, -39.7)];
 
 /// The line `cpfd check` adds for a scene with friction on a particle
 /// stress (a hopper, a heap, a feeder): the presets are the settling
@@ -154,7 +152,7 @@ pub fn frictional_flow_advice(sim: &Simulation, stable: f64) -> Option<String> {
     let ms = |s: f64| format!("{} ms", (s * 1e3 * 1e4).round() / 1e4);
     let ladder: Vec<String> = HOPPER_DT_LADDER
         .iter()
-        .map(|&(dt, e)| format!("{e:.0} % at {}", ms(dt)))
+        .map(|&(dt, e)| format!("{e:+.0} % at {}", ms(dt)))
         .collect();
     let max_dt = sim.scene.time.max_dt;
     let this = if max_dt.is_finite() {
@@ -165,11 +163,9 @@ pub fn frictional_flow_advice(sim: &Simulation, stable: f64) -> Option<String> {
             ms(stable)
         )
     };
-    let smallest = HOPPER_DT_LADDER[HOPPER_DT_LADDER.len() - 1].0;
     Some(format!(
-        "dense frictional flow (friction on a particle stress): the presets above are the settling study's; in the hopper study a discharge rate is not converged in the time step (above Beverloo's by {}; docs/accuracy-vs-cost.md, \"The hopper\"); {this}: where a discharge rate matters, take max_dt {} or less and compare two steps",
+        "dense frictional flow (friction on a particle stress): the presets above are the settling study's; in the hopper study a discharge rate is not converged in the time step (off Beverloo's by {}; docs/accuracy-vs-cost.md, \"The hopper\"); {this}: where a discharge rate matters, run it at two steps (this one and a quarter of it, say) and report both",
         ladder.join(", "),
-        ms(smallest)
     ))
 }
 

@@ -386,9 +386,9 @@ fn check_warns_a_frictional_case_of_the_time_step() {
                 assert!(line.contains(e), "{case}: {line}");
                 // The ladder's first rung as src/presets.rs holds it (its
                 // own test ties it to docs/accuracy-vs-cost.md).
-                let first = format!("{:.0} % at 0.5 ms", cpfd::presets::HOPPER_DT_LADDER[0].1);
+                let first = format!("{:+.0} % at 0.5 ms", cpfd::presets::HOPPER_DT_LADDER[0].1);
                 assert!(
-                    line.contains(&first) && line.contains("take max_dt 0.125 ms"),
+                    line.contains(&first) && line.contains("run it at two steps"),
                     "{case}: {line}"
                 );
             }
