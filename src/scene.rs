@@ -214,13 +214,14 @@ pub struct StressSpec {
     pub theta_cp: f64,
     /// Small constant ε of the denominator floor [-].
     pub epsilon: f64,
-    /// One-sided stress force (`[stress] one_sided`, on unless the case sets it false): the stress
-    /// gradient does not act on a parcel that moves along it faster than it
-    /// would move the parcel in one step (`v · s > |s|² Δt`, the trial
-    /// velocity `v`, the force per mass `s`) while the parcel's cell is below
-    /// close pack: packed sand stops grains that move into it and relieves
-    /// over-packing, but it does not push grains that are already leaving
-    /// it (a hopper's throat). See docs/validation/hopper.md.
+    /// One-sided stress force (`[stress] one_sided`, on unless the case
+    /// sets it false): the stress gradient does not act on a parcel that
+    /// moves along it faster than it would move the parcel in one step
+    /// (`v · s > |s|² Δt`, the trial velocity `v`, the force per mass `s`)
+    /// while the parcel's cell is below close pack: packed sand stops grains
+    /// that move into it and relieves over-packing, but it does not push
+    /// grains that are already leaving it (a hopper's throat). See
+    /// docs/validation/hopper.md.
     pub one_sided: bool,
     /// The realised stress operator (`[stress] realised_operator`, opt-in):
     /// the stress solve uses the operator that the parcels' motion realises

@@ -889,55 +889,47 @@ impl Fluid {
         self.mg.bytes()
     }
 
-    /// The pressure operator as the multigrid's finest level: per cell the
-    /// coefficient of the face to its `+a` neighbour (the periodic image
-    /// past the last cell; zero past a wall end) and the outlet faces' sum.
-    fn fill_multigrid(&self, grid: &Grid, mg: &mut multigrid::Multigrid) {
-        mg.set_operator(|kp, ghost| self.multigrid_links(grid, kp, ghost));
-    }
-
-    /// Per cell, into `kp[a]`, the coefficient of the face to its `+a`
-    /// neighbour (the periodic image past the last cell; zero past a wall
-    /// end) and into `ghost` the sum over its outlet faces.
+    /// The pressure operator as the multigrid's finest level: per cell, into
+    /// `kp[a]`, the coefficient of the face to its `+a` neighbour (the
+    /// periodic image past the last cell; zero past a wall end) and into
+    /// `ghost` the sum over its outlet faces.
     fn multigrid_links(&self, grid: &Grid, kp: &mut [Vec<f64>; 3], ghost: &mut [f64]) {
         let kf = &self.kf;
         let n = grid.n;
         let ends = AxisEnds::of(grid, &self.bc);
-        {
-            let [k0, k1, k2] = kp;
-            let nx = n[0];
-            k0.par_chunks_mut(nx)
-                .zip(k1.par_chunks_mut(nx))
-                .zip(k2.par_chunks_mut(nx))
-                .zip(ghost.par_chunks_mut(nx))
-                .with_min_len((MIN_LEN / nx).max(1))
-                .enumerate()
-                .for_each(|(row, (((r0, r1), r2), rg))| {
-                    let (j, kk) = (row % n[1], row / n[1]);
-                    for i in 0..nx {
-                        let ijk = [i, j, kk];
-                        let c = row * nx + i;
-                        let mut k = [0.0; 3];
-                        let mut gs = 0.0;
-                        for a in 0..3 {
-                            let f_lo = grid.face(a, i, j, kk);
-                            let ka = &kf[a];
-                            let at = |side| ends[a].across(ijk[a], c, f_lo, side);
-                            // The +a neighbour's coefficient (the −a one is
-                            // that neighbour's +a link); outlets on either side.
-                            match at(1) {
-                                Across::Cell { face, .. } => k[a] = ka[face],
-                                Across::Outlet { face } => gs += ka[face],
-                                Across::Closed => {}
-                            }
-                            if let Across::Outlet { face } = at(0) {
-                                gs += ka[face];
-                            }
+        let [k0, k1, k2] = kp;
+        let nx = n[0];
+        k0.par_chunks_mut(nx)
+            .zip(k1.par_chunks_mut(nx))
+            .zip(k2.par_chunks_mut(nx))
+            .zip(ghost.par_chunks_mut(nx))
+            .with_min_len((MIN_LEN / nx).max(1))
+            .enumerate()
+            .for_each(|(row, (((r0, r1), r2), rg))| {
+                let (j, kk) = (row % n[1], row / n[1]);
+                for i in 0..nx {
+                    let ijk = [i, j, kk];
+                    let c = row * nx + i;
+                    let mut k = [0.0; 3];
+                    let mut gs = 0.0;
+                    for a in 0..3 {
+                        let f_lo = grid.face(a, i, j, kk);
+                        let ka = &kf[a];
+                        let at = |side| ends[a].across(ijk[a], c, f_lo, side);
+                        // The +a neighbour's coefficient (the −a one is
+                        // that neighbour's +a link); outlets on either side.
+                        match at(1) {
+                            Across::Cell { face, .. } => k[a] = ka[face],
+                            Across::Outlet { face } => gs += ka[face],
+                            Across::Closed => {}
                         }
-                        (r0[i], r1[i], r2[i], rg[i]) = (k[0], k[1], k[2], gs);
+                        if let Across::Outlet { face } = at(0) {
+                            gs += ka[face];
+                        }
                     }
-                });
-        }
+                    (r0[i], r1[i], r2[i], rg[i]) = (k[0], k[1], k[2], gs);
+                }
+            });
     }
 
     /// The diagonal of the pressure operator L into `diag` (1 where it is
@@ -974,7 +966,7 @@ impl Fluid {
         let mut mg = std::mem::take(&mut self.mg);
         let use_mg = mg.is_multilevel();
         if use_mg {
-            self.fill_multigrid(grid, &mut mg);
+            mg.set_operator(|kp, ghost| self.multigrid_links(grid, kp, ghost));
         } else {
             let mut diag = std::mem::take(&mut self.diag);
             self.jacobi_diagonal(grid, &mut diag);
