@@ -81,7 +81,22 @@ enum Command {
 const EXIT_SOLVER: u8 = 1;
 const EXIT_INPUT: u8 = 2;
 
+/// A closed pipe on stdout or stderr (`cpfd check CASE | head`) ends the
+/// process quietly, as it ends any Unix filter, instead of a panic in the
+/// printing macros (Rust ignores SIGPIPE by default). A run ended this way
+/// is like one killed: its files under their final names are complete.
+#[cfg(unix)]
+fn default_sigpipe() {
+    // SAFETY: called first in `main`, before any other thread exists; it only
+    // restores the signal's default disposition.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
 fn main() -> ExitCode {
+    #[cfg(unix)]
+    default_sigpipe();
     let cli = match Cli::try_parse() {
         Ok(c) => c,
         Err(e) => {

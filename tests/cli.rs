@@ -396,3 +396,33 @@ fn check_warns_a_frictional_case_of_the_time_step() {
         }
     }
 }
+
+/// `cpfd check CASE | head -1`: the reader closes the pipe after the first
+/// line; the process must end without a panic (Unix filters end quietly on
+/// SIGPIPE; Rust's default would panic in `println!`). Run a few times,
+/// closing the pipe before the first write and after it.
+#[cfg(unix)]
+#[test]
+fn check_into_a_closed_pipe_ends_without_a_panic() {
+    use std::io::Read;
+    use std::process::Stdio;
+    let case = root().join("cases/ci_hopper_sand.toml");
+    for read_first in [false, true] {
+        let mut child = cpfd()
+            .arg("check")
+            .arg(&case)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let mut stdout = child.stdout.take().unwrap();
+        if read_first {
+            let mut byte = [0u8; 1];
+            stdout.read_exact(&mut byte).unwrap();
+        }
+        drop(stdout);
+        let o = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!err.contains("panicked"), "stderr: {err}");
+    }
+}
