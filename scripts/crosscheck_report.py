@@ -185,6 +185,23 @@ def hopper_section(out, meta, setup):
     return lines
 
 
+def why_hopper():
+    """A pointer to where cpfd's hopper excess is measured (not from this run)."""
+    return [
+        "## Why cpfd's hopper rates differ",
+        "",
+        "Not measured by this run: the evidence is in",
+        "[docs/validation/hopper.md](validation/hopper.md) (*The fill height and the full-size case*).",
+        "cpfd's particle stress carries the whole weight of the fill, and more, down to the orifice",
+        "(at rest 1.3–1.4 × the sand's weight, where Janssen's wall friction leaves 0.3–0.5 of it), so",
+        "its rate grows with the fill height as a liquid's does (the CI bin with its fill raised from",
+        "1.7 to 4.9 bin diameters discharges 87 % faster), and the grain size does not enter it",
+        "(Beverloo's `k d`; the same-grains hopper above). The other codes were not run at other fill",
+        "heights.",
+        "",
+    ]
+
+
 def differences(out):
     lines = [
         "## Differences between the codes",
@@ -228,6 +245,7 @@ def main():
     lines += settling_section(out, meta)
     for setup in hoppers(meta):
         lines += hopper_section(out, meta, setup)
+    lines += why_hopper()
     lines += differences(out)
     lines += ["## The tables as the comparison printed them", ""]
     for name in ["fronts.md", "discharge.md", "discharge-grains.md"]:
