@@ -190,14 +190,16 @@ def why_hopper():
     return [
         "## Why cpfd's hopper rates differ",
         "",
-        "Not measured by this run: the evidence is in",
+        "Not measured by this run (but for the reduced-fill LIGGGHTS rate in the table above): the evidence is in",
         "[docs/validation/hopper.md](validation/hopper.md) (*The fill height and the full-size case*).",
         "cpfd's particle stress carries the whole weight of the fill, and more, down to the orifice",
         "(at rest 1.3–1.4 × the sand's weight, where Janssen's wall friction leaves 0.3–0.5 of it), so",
         "its rate grows with the fill height as a liquid's does (the CI bin with its fill raised from",
         "1.7 to 4.9 bin diameters discharges 87 % faster), and the grain size does not enter it",
-        "(Beverloo's `k d`; the same-grains hopper above). The other codes were not run at other fill",
-        "heights.",
+        "(Beverloo's `k d`; the same-grains hopper above). LIGGGHTS' rate hardly depends on its fill:",
+        "with the whole fill (4.6 times the particles of the CI table above, the bin filled to 7.75 cm",
+        "instead of the cone alone) it gave 0.0216 kg/s over 0.4–0.9 s (external/README.md), against",
+        "0.0208 kg/s over 0.35–0.45 s with the reduced fill.",
         "",
     ]
 
