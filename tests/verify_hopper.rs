@@ -17,10 +17,14 @@
 //!   (`FlowPattern`).
 //!
 //! The first test (in CI) runs the case until 0.15 s after the gate
-//! opens and checks the guarantees, the air pressure before opening and the
-//! flow pattern; the
-//! second runs it to its end and checks the discharge targets too. The second is a KNOWN FAILURE at this commit (see its
-//! `ignore` reason for the measured numbers) and takes ≈ 10 min.
+//! opens and checks the guarantees and the flow pattern; the air pressure
+//! before opening is a test of its own (a KNOWN FAILURE, ≈ 1 min); the
+//! next runs the case to its end and checks the discharge targets too, a
+//! KNOWN FAILURE at this commit (see its `ignore` reason for the measured
+//! numbers) that takes ≈ 10 min. A last one
+//! (also a known failure, ≈ 4 min) runs it and `ci_hopper_sand_tall` (the
+//! same bin filled almost three times as high) and checks that the rate
+//! does not depend on the fill height.
 
 mod common;
 
@@ -44,21 +48,30 @@ fn slope(t: &[f64], y: &[f64]) -> f64 {
     num / den
 }
 
-/// Runs cases/ci_hopper_sand.toml to `end` (None: its own end time),
-/// checking after every step that no parcel is inside a wall; returns the
-/// scene, the summary and the monitor rows (header, values).
-fn run_hopper(
-    end: Option<f64>,
-    tag: &str,
-) -> (
+/// What a hopper run returns: the scene, the summary, the monitor rows
+/// (header, values) and the flow pattern.
+type HopperRun = (
     cpfd::scene::Scene,
     cpfd::driver::Summary,
     Vec<String>,
     Vec<Vec<f64>>,
     FlowPattern,
-) {
+);
+
+/// Runs cases/ci_hopper_sand.toml to `end` (None: its own end time),
+/// checking after every step that no parcel is inside a wall; returns the
+/// scene, the summary and the monitor rows (header, values).
+fn run_hopper(end: Option<f64>, tag: &str) -> HopperRun {
+    run_hopper_case("ci_hopper_sand.toml", end, tag)
+}
+
+/// [`run_hopper`] of another case file in cases/ (the flow pattern is
+/// measured with `ci_hopper_sand`'s cone, which its variants share).
+fn run_hopper_case(case: &str, end: Option<f64>, tag: &str) -> HopperRun {
     std::env::set_var("HDF5_USE_FILE_LOCKING", "FALSE");
-    let case = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/ci_hopper_sand.toml");
+    let case = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("cases")
+        .join(case);
     let (mut scene, text) = cpfd::case::load_case(&case).unwrap_or_else(|e| panic!("{e}"));
     if let Some(e) = end {
         scene.time.end = e;
@@ -288,6 +301,58 @@ fn hopper_discharges_at_a_constant_beverloo_rate() {
     assert!(
         (rate / w_bev - 1.0).abs() < 0.2,
         "rate {rate} kg/s vs Beverloo {w_bev} kg/s"
+    );
+}
+
+/// Least-squares rate [kg/s] of the discharged mass (`-orifice_flux`) over
+/// `lo`–`hi` s from the monitor rows.
+fn rate_between(header: &[String], rows: &[Vec<f64>], lo: f64, hi: f64) -> f64 {
+    let col = |name: &str| {
+        header
+            .iter()
+            .position(|h| h.starts_with(&format!("{name} ")))
+            .unwrap_or_else(|| panic!("no column {name}"))
+    };
+    let (it, iflux) = (col("time"), col("orifice_flux"));
+    let (t, m): (Vec<f64>, Vec<f64>) = rows
+        .iter()
+        .filter(|r| r[it] >= lo - 1e-9 && r[it] <= hi + 1e-9)
+        .map(|r| (r[it], -r[iflux]))
+        .unzip();
+    assert!(t.len() > 10, "{} samples in {lo}-{hi} s", t.len());
+    slope(&t, &m)
+}
+
+/// Reference: a granular discharge rate does not depend on the fill height
+/// once the fill is over about 1.2 silo diameters (targets.md, "Hopper
+/// discharge"; Beverloo's law has no height in it; in a bin the wall
+/// friction carries the weight of the sand above a few diameters, Janssen).
+/// `ci_hopper_sand` holds 5.0 cm (1.7 bin diameters) of fill above its cone,
+/// `ci_hopper_sand_tall` 14.8 cm (4.9) in the same bin; over 0.35–0.45 s
+/// (the fill of the shorter still above 1.5 diameters) the two rates must
+/// agree within 10 % (the steadiness target's 5 % per window, twice, for
+/// two independent runs; their parcel noise is about 1.3 %, the seed
+/// ladder of docs/accuracy-vs-cost.md).
+#[test]
+#[ignore = "KNOWN FAILURE (issue 4, docs/validation/hopper.md): 0.03710 kg/s (ci_hopper_sand) against 0.06929 kg/s (ci_hopper_sand_tall) over 0.35-0.45 s, +86.8 %: the rate grows with the fill as a liquid's would (about as its square root); at rest the stress at the tall fill's base is 3.4 kPa, 1.3 x the sand's weight and 4.3 x Janssen's 0.79 kPa (2026-12-25, 56771d8); about 4 min"]
+fn hopper_rate_does_not_depend_on_the_fill_height() {
+    let mut rates = Vec::new();
+    for (case, tag) in [
+        ("ci_hopper_sand.toml", "height_short"),
+        ("ci_hopper_sand_tall.toml", "height_tall"),
+    ] {
+        let (_, _, header, rows, _) = run_hopper_case(case, Some(0.45), tag);
+        let rate = rate_between(&header, &rows, 0.35, 0.45);
+        eprintln!("{case}: {rate:.5} kg/s over 0.35-0.45 s");
+        rates.push(rate);
+    }
+    let change = rates[1] / rates[0] - 1.0;
+    assert!(
+        change.abs() < 0.10,
+        "the taller fill discharges at {:.5} kg/s against {:.5} kg/s ({:+.1} %)",
+        rates[1],
+        rates[0],
+        100.0 * change
     );
 }
 
