@@ -142,8 +142,8 @@ pub const HOPPER_DT_LADDER: [(f64, f64); 3] = [(0.5e-3, 9.0), (0.25e-3, -31.0), 
 
 /// The line `cpfd check` adds for a scene with friction on a particle
 /// stress (a hopper, a heap, a feeder): the presets are the settling
-/// study's, and in the hopper study a discharge rate is not converged in Δt
-/// at the steps such cases take. `max_dt` [s] is the case's (infinite when
+/// study's, in the hopper study a discharge rate is not converged in Δt at
+/// the steps such cases take, and it depends on the fill height. `max_dt` [s] is the case's (infinite when
 /// unset), `stable` the step the solver would choose itself at the start.
 pub fn frictional_flow_advice(sim: &Simulation, stable: f64) -> Option<String> {
     if sim.scene.friction.is_none() || sim.scene.stress.is_none() {
@@ -164,7 +164,7 @@ pub fn frictional_flow_advice(sim: &Simulation, stable: f64) -> Option<String> {
         )
     };
     Some(format!(
-        "dense frictional flow (friction on a particle stress): the presets above are the settling study's; in the hopper study a discharge rate is not converged in the time step (off Beverloo's by {}; docs/accuracy-vs-cost.md, \"The hopper\"); {this}: where a discharge rate matters, run it at two steps (this one and a quarter of it, say) and report both",
+        "dense frictional flow (friction on a particle stress): the presets above are the settling study's; in the hopper study a discharge rate is not converged in the time step (off Beverloo's by {}; docs/accuracy-vs-cost.md, \"The hopper\"); {this}: where a discharge rate matters, run it at two steps (this one and a quarter of it, say) and report both; the rate also grows with the fill height, as a liquid's does, where a granular one does not (docs/validation/hopper.md, \"The fill height and the full-size case\"): do not read a rate off one fill height",
         ladder.join(", "),
     ))
 }

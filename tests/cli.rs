@@ -369,8 +369,10 @@ fn check_names_the_closest_accuracy_preset() {
 
 /// `cpfd check` warns a frictional case that a discharge rate is not
 /// converged in Δt at its step, quoting the hopper study's ladder
-/// (docs/accuracy-vs-cost.md, "The hopper"; src/presets.rs), and says
-/// nothing of it for a case without friction.
+/// (docs/accuracy-vs-cost.md, "The hopper"; src/presets.rs), and that it
+/// grows with the fill height (docs/validation/hopper.md,
+/// `hopper_rate_does_not_depend_on_the_fill_height`), and says nothing of
+/// it for a case without friction.
 #[test]
 fn check_warns_a_frictional_case_of_the_time_step() {
     for (case, expect) in [
@@ -388,7 +390,9 @@ fn check_warns_a_frictional_case_of_the_time_step() {
                 // own test ties it to docs/accuracy-vs-cost.md).
                 let first = format!("{:+.0} % at 0.5 ms", cpfd::presets::HOPPER_DT_LADDER[0].1);
                 assert!(
-                    line.contains(&first) && line.contains("run it at two steps"),
+                    line.contains(&first)
+                        && line.contains("run it at two steps")
+                        && line.contains("grows with the fill height"),
                     "{case}: {line}"
                 );
             }
