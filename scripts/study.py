@@ -361,6 +361,14 @@ def hopper_section(w, cpfd, out, docs):
         )
     w(bound)
     w("")
+    w(
+        "And the study's case holds a short fill (1.7 bin diameters above its cone): the rate grows "
+        "with the fill height, as a liquid's does (docs/validation/hopper.md, *The fill height and "
+        "the full-size case*, not from this study: the same bin filled three times as high "
+        "discharges 87 % faster, the full-size `hopper_sand.toml` at +78 % of Beverloo), so no "
+        "setting above gives the rate of another fill."
+    )
+    w("")
     return allp
 
 
