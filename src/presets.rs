@@ -143,8 +143,9 @@ pub const HOPPER_DT_LADDER: [(f64, f64); 3] = [(0.5e-3, 9.0), (0.25e-3, -31.0), 
 /// The line `cpfd check` adds for a scene with friction on a particle
 /// stress (a hopper, a heap, a feeder): the presets are the settling
 /// study's, in the hopper study a discharge rate is not converged in Δt at
-/// the steps such cases take, and it depends on the fill height. `max_dt` [s] is the case's (infinite when
-/// unset), `stable` the step the solver would choose itself at the start.
+/// the steps such cases take, and it depends on the fill height. `max_dt`
+/// [s] is the case's (infinite when unset), `stable` the step the solver
+/// would choose itself at the start.
 pub fn frictional_flow_advice(sim: &Simulation, stable: f64) -> Option<String> {
     if sim.scene.friction.is_none() || sim.scene.stress.is_none() {
         return None;

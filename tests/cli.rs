@@ -403,8 +403,8 @@ fn check_warns_a_frictional_case_of_the_time_step() {
 
 /// `cpfd check CASE | head -1`: the reader closes the pipe after the first
 /// line; the process must end without a panic (Unix filters end quietly on
-/// SIGPIPE; Rust's default would panic in `println!`). Run a few times,
-/// closing the pipe before the first write and after it.
+/// SIGPIPE; Rust's default would panic in `println!`). Twice: the pipe
+/// closed before the first write, and after the first byte.
 #[cfg(unix)]
 #[test]
 fn check_into_a_closed_pipe_ends_without_a_panic() {
