@@ -160,3 +160,74 @@ fn sand_bed_in_air_with(one_sided: bool, realised: bool) {
         100.0 * worst
     );
 }
+
+/// The sand bed of cases/ci_sand_bed_air.toml in a column periodic in x and
+/// y: no side wall, so nothing but the floor can carry the bed's weight,
+/// and `with_friction` (the case's `[friction]`, or none). Returns the
+/// lowest cell layer's particle stress averaged over the steps of 0.5–0.6 s
+/// (the bed at rest; see `packed_bed_stays_put_and_stress_carries_buoyant_weight`
+/// for why that layer's stress is the base stress) and the bed's buoyant
+/// weight per floor area, `Σ mp (1 − ρf/ρp) g / A` [Pa].
+fn wall_free_sand_bed(with_friction: bool) -> (f64, f64) {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/ci_sand_bed_air.toml");
+    let mut text = std::fs::read_to_string(&path).unwrap();
+    let periodic = "[boundaries]\nx_low = { type = \"periodic\" }\nx_high = { type = \"periodic\" }\ny_low = { type = \"periodic\" }\ny_high = { type = \"periodic\" }\n";
+    assert!(text.contains("[boundaries]\n"));
+    text = text.replace("[boundaries]\n", periodic);
+    let mut scene =
+        cpfd::case::parse_case(&text, "ci_sand_bed_air.toml, periodic in x and y").unwrap();
+    if !with_friction {
+        scene.friction = None;
+    }
+    let mut sim = Simulation::new(&scene).unwrap();
+    run_until(&mut sim, 0.5, |_| {});
+    let (mut base_sum, mut samples) = (0.0, 0usize);
+    run_until(&mut sim, 0.6, |sim| {
+        let g = &sim.grid;
+        let mut layer = 0.0;
+        for j in 0..g.n[1] {
+            for i in 0..g.n[0] {
+                layer += sim.tau[g.cell(i, j, 0)];
+            }
+        }
+        base_sum += layer / (g.n[0] * g.n[1]) as f64;
+        samples += 1;
+    });
+    let g = &sim.grid;
+    let area = g.n[0] as f64 * g.h[0] * g.n[1] as f64 * g.h[1];
+    let (rho_f, rho_p) = (scene.fluid.unwrap().density, 2760.0);
+    let weight = sim.solids_mass() * (1.0 - rho_f / rho_p) * G / area;
+    let base = base_sum / samples as f64;
+    eprintln!(
+        "wall-free sand bed, friction {}: base stress {base:.1} Pa, buoyant weight {weight:.1} Pa ({:+.1} %)",
+        if with_friction { "on" } else { "off" },
+        100.0 * (base / weight - 1.0)
+    );
+    (base, weight)
+}
+
+/// Reference: targets.md, "Packed bed at rest": the particle stress
+/// carries the buoyant bed weight; without side walls nothing else can
+/// (within 5 %, as `packed_bed_stays_put_and_stress_carries_buoyant_weight`).
+/// Without friction.
+#[test]
+fn wall_free_sand_bed_without_friction_stress_carries_its_weight() {
+    let (base, weight) = wall_free_sand_bed(false);
+    assert!(
+        (base / weight - 1.0).abs() < 0.05,
+        "base stress {base} Pa vs buoyant weight {weight} Pa"
+    );
+}
+
+/// The same with the case's friction. Friction between grains is internal:
+/// it cannot carry a bed's weight, so the base stress must still be the
+/// weight (within 5 %).
+#[test]
+#[ignore = "KNOWN FAILURE (issue 4, docs/validation/hopper.md): with friction the base stress over 0.5-0.6 s is 733.4 Pa against the 649.5 Pa buoyant weight (+12.9 %; higher up 1.2-1.8 x the weight of the sand above, frame at 0.6 s); without friction 651.2 Pa (+0.3 %): the parcel friction pulls each parcel toward the material below it with no reaction on that material, so it holds the bed in an over-stressed state with a net force no wall exerts; without friction the same bed gives the weight (the test above). The same over-stress in the hopper carries its whole head to the orifice (2026-12-25, 54b5cd0)"]
+fn wall_free_sand_bed_with_friction_stress_carries_its_weight() {
+    let (base, weight) = wall_free_sand_bed(true);
+    assert!(
+        (base / weight - 1.0).abs() < 0.05,
+        "base stress {base} Pa vs buoyant weight {weight} Pa"
+    );
+}
