@@ -184,12 +184,7 @@ impl FlowPattern {
 #[test]
 fn hopper_gate_holds_then_sand_flows_and_no_parcel_enters_a_wall() {
     let (_, summary, header, rows, pattern) = run_hopper(Some(0.45), "short");
-    let col = |name: &str| {
-        header
-            .iter()
-            .position(|h| h.starts_with(&format!("{name} ")))
-            .unwrap()
-    };
+    let col = |name: &str| common::monitor_column(&header, name);
     let (it, iflux) = (col("time"), col("orifice_flux"));
     let before = rows
         .iter()
@@ -244,12 +239,7 @@ fn hopper_air_is_hydrostatic_before_the_gate_opens() {
 #[ignore = "KNOWN FAILURE (issue 4, docs/validation/hopper.md): with the one-sided stress force (the default since 2026-12-25) the rate over 0.40-0.895 s (the fill above one diameter) is 0.03384 kg/s, +0.2 % of Beverloo x cone (0.03379), but not steady: windows 0.03684, 0.03351, 0.03253 kg/s, spread 8.9 % (> 5 %), the rate falling as the bin empties. With the two-sided force: steady (spread 3.2 %) but +78 to +87 %; about 10 min"]
 fn hopper_discharges_at_a_constant_beverloo_rate() {
     let (_, _, header, rows, _) = run_hopper(None, "full");
-    let col = |name: &str| {
-        header
-            .iter()
-            .position(|h| h.starts_with(&format!("{name} ")))
-            .unwrap_or_else(|| panic!("no column {name}"))
-    };
+    let col = |name: &str| common::monitor_column(&header, name);
     let (it, ih, iflux) = (col("time"), col("in_hopper"), col("orifice_flux"));
 
     // Discharged mass (downward crossings of the plane in the tube)
@@ -307,12 +297,7 @@ fn hopper_discharges_at_a_constant_beverloo_rate() {
 /// Least-squares rate [kg/s] of the discharged mass (`-orifice_flux`) over
 /// `lo`–`hi` s from the monitor rows.
 fn rate_between(header: &[String], rows: &[Vec<f64>], lo: f64, hi: f64) -> f64 {
-    let col = |name: &str| {
-        header
-            .iter()
-            .position(|h| h.starts_with(&format!("{name} ")))
-            .unwrap_or_else(|| panic!("no column {name}"))
-    };
+    let col = |name: &str| common::monitor_column(header, name);
     let (it, iflux) = (col("time"), col("orifice_flux"));
     let (t, m): (Vec<f64>, Vec<f64>) = rows
         .iter()
@@ -365,12 +350,7 @@ fn assert_air_is_hydrostatic_before_the_gate(
     header: &[String],
     rows: &[Vec<f64>],
 ) {
-    let col = |name: &str| {
-        header
-            .iter()
-            .position(|h| h.starts_with(&format!("{name} ")))
-            .unwrap_or_else(|| panic!("no column {name}"))
-    };
+    let col = |name: &str| common::monitor_column(header, name);
     let it = col("time");
     let t_open = 0.3;
     let h_top = scene.grid.origin[2] + scene.grid.size[2];

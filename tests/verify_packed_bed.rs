@@ -9,6 +9,20 @@ use common::*;
 use cpfd::scene::*;
 use cpfd::solver::Simulation;
 
+/// The particle stress of the lowest cell layer, its mean over the layer's
+/// cells [Pa]: the base stress (see
+/// `packed_bed_stays_put_and_stress_carries_buoyant_weight`).
+fn base_layer_stress(sim: &Simulation) -> f64 {
+    let g = &sim.grid;
+    let mut layer = 0.0;
+    for j in 0..g.n[1] {
+        for i in 0..g.n[0] {
+            layer += sim.tau[g.cell(i, j, 0)];
+        }
+    }
+    layer / (g.n[0] * g.n[1]) as f64
+}
+
 #[test]
 fn packed_bed_stays_put_and_stress_carries_buoyant_weight() {
     let (rho_f, mu, rho_p, d) = (998.0, 1.0e-3, 2500.0, 500e-6);
@@ -36,12 +50,7 @@ fn packed_bed_stays_put_and_stress_carries_buoyant_weight() {
         for v in &sim.parcels.vel {
             vmax = vmax.max((v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt());
         }
-        let g = &sim.grid;
-        for j in 0..2 {
-            for i in 0..2 {
-                base_sum += sim.tau[g.cell(i, j, 0)] / 4.0;
-            }
-        }
+        base_sum += base_layer_stress(sim);
         samples += 1;
     });
     let base = base_sum / samples as f64;
@@ -183,19 +192,12 @@ fn wall_free_sand_bed(with_friction: bool) -> (f64, f64) {
     run_until(&mut sim, 0.5, |_| {});
     let (mut base_sum, mut samples) = (0.0, 0usize);
     run_until(&mut sim, 0.6, |sim| {
-        let g = &sim.grid;
-        let mut layer = 0.0;
-        for j in 0..g.n[1] {
-            for i in 0..g.n[0] {
-                layer += sim.tau[g.cell(i, j, 0)];
-            }
-        }
-        base_sum += layer / (g.n[0] * g.n[1]) as f64;
+        base_sum += base_layer_stress(sim);
         samples += 1;
     });
     let g = &sim.grid;
     let area = g.n[0] as f64 * g.h[0] * g.n[1] as f64 * g.h[1];
-    let (rho_f, rho_p) = (scene.fluid.unwrap().density, 2760.0);
+    let (rho_f, rho_p) = (scene.fluid.unwrap().density, scene.species[0].density);
     let weight = sim.solids_mass() * (1.0 - rho_f / rho_p) * G / area;
     let base = base_sum / samples as f64;
     eprintln!(

@@ -53,10 +53,7 @@ type Surface = Vec<(f64, Option<f64>)>;
 
 impl Run {
     fn col(&self, name: &str) -> usize {
-        self.header
-            .iter()
-            .position(|h| h.starts_with(&format!("{name} ")))
-            .unwrap_or_else(|| panic!("no monitor column {name}"))
+        common::monitor_column(&self.header, name)
     }
     fn series(&self, name: &str) -> Vec<f64> {
         let c = self.col(name);

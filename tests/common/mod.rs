@@ -43,6 +43,15 @@ pub fn read_monitors(out: &std::path::Path) -> (Vec<String>, Vec<Vec<f64>>) {
     (header, rows)
 }
 
+/// The index of monitor `name` in a monitors.csv header (its columns are
+/// "name [unit]"); panics naming it when there is none.
+pub fn monitor_column(header: &[String], name: &str) -> usize {
+    header
+        .iter()
+        .position(|h| h.starts_with(&format!("{name} ")))
+        .unwrap_or_else(|| panic!("no monitor column {name}"))
+}
+
 /// A closed box with walls, no particles, the given fluid.
 pub fn base_scene(size: Vec3, cells: [usize; 3], fluid: Option<FluidSpec>) -> Scene {
     Scene {
