@@ -7,12 +7,25 @@
 //! * each species is one phase of one diameter; a size range becomes the
 //!   diameter with the same volume-weighted Stokes velocity, √(⟨d⁵⟩/⟨d³⟩) by
 //!   number (e.g. 138.6 µm for 125–150 µm);
-//! * drag between each solid phase and the liquid: `WenYu` (Schiller–Naumann
-//!   times αf^−2.65) for the solid dispersed in the liquid; the `blended`
-//!   model's other branch (liquid dispersed in solid, weighted by the solid
-//!   fraction) is made negligible by giving the liquid a 1 m "diameter"
-//!   (with WenYu there it would multiply the drag by θs·θs^−2.65 and stop
-//!   the settling); no drag between the two solid phases;
+//! * drag between each solid phase and the liquid: `GidaspowSchillerNaumann`
+//!   on its own, Schiller–Naumann at αf·Re times αf^−2.65, which with v1912's
+//!   drag coefficient α_s·α_f·K is Wen and Yu's β = 18 μ α_s αf^−2.65 / d²
+//!   in the Stokes limit, the per-particle drag of the case's hindrance law.
+//!   Not `WenYu` inside `blended` (what this export wrote until 2026-12-25):
+//!   `blended` weights its solid-in-liquid branch by αf once more and
+//!   `WenYu` takes Re without αf, so β was αf² too small (measured on
+//!   ci_settling_davis: fronts +9.3 / +10.9 % against the theory, with the
+//!   limiter below); the residual slip 1 mm/s keeps the model's Re ≥ 10⁻³
+//!   clamp out of the settling (at the real 0.2 mm/s it would cut the small
+//!   beads' drag 2.5-fold), the residual fraction 10⁻⁶ keeps the drag of a
+//!   nearly empty cell its own; no drag between the two solid phases;
+//! * the phase fractions' MULES limiter gets `extremaCoeff 1`: v1912's
+//!   multiphaseEulerFoam carries each phase's drift relative to the mixture
+//!   in MULES' limited correction flux, and the default local-extrema bounds
+//!   (extremaCoeff 0) choke it in a uniform suspension (measured: the
+//!   fractions moved at 0.134 / 0.311 mm/s through the column's middle while
+//!   the phase fluxes said 0.199 / 0.605 mm/s; fronts −40 / −45 %). The global
+//!   bounds [0, 1] still hold;
 //! * v1912's multiphaseEulerFoam has no granular pressure or close-pack
 //!   limit: the sediment is not held at θcp (the case's [stress] has no
 //!   counterpart), so only the suspension above the sediment is comparable;
@@ -108,7 +121,7 @@ pub fn export(scene: &Scene, out: &Path, opt: &Options) -> Result<ExportMeta> {
     w(
         "system/fvSolution",
         format!(
-            "{}solvers\n{{\n    \"alpha.*\"\n    {{\n        nAlphaSubCycles 3;\n    }}\n\n    p_rgh\n    {{\n        solver          GAMG;\n        \
+            "{}solvers\n{{\n    \"alpha.*\"\n    {{\n        nAlphaSubCycles 3;\n        extremaCoeff    1;\n    }}\n\n    p_rgh\n    {{\n        solver          GAMG;\n        \
              tolerance       1e-8;\n        relTol          0.01;\n        smoother        GaussSeidel;\n    }}\n\n    p_rghFinal\n    {{\n        \
              $p_rgh;\n        relTol          0;\n    }}\n\n    \"pcorr.*\"\n    {{\n        $p_rgh;\n        tolerance       1e-6;\n        relTol          0;\n    }}\n\n    \
              \"U.*\"\n    {{\n        solver          smoothSolver;\n        smoother        GaussSeidel;\n        tolerance       1e-8;\n        relTol          0;\n    }}\n}}\n\n\
@@ -137,14 +150,17 @@ pub fn export(scene: &Scene, out: &Path, opt: &Options) -> Result<ExportMeta> {
             num(d)
         )
     };
-    // The liquid's "diameter" only enters the meaningless branch of the
-    // blended drag where liquid is dispersed in a solid phase; 1 m makes
-    // that branch vanish (K ∝ 1/d), so the drag is the solid-in-liquid WenYu.
+    // The liquid's "diameter" enters no drag (each pair is a solid phase
+    // dispersed in the liquid); the solver needs one.
     tp.push_str(&phase(LIQUID, fluid.density, 1.0));
     let mut notes = vec![
         "multi-fluid: one phase per species with one diameter √(⟨d⁵⟩/⟨d³⟩) by number".to_string(),
-        "drag WenYu (Schiller–Naumann × αf^-2.65) of each solid phase dispersed in the liquid; the blended model's \
-         liquid-in-solid branch made negligible (liquid d = 1 m); no drag between solid phases"
+        "drag GidaspowSchillerNaumann (Schiller–Naumann at αf·Re × αf^-2.65: Wen–Yu's β = 18 μ α_s αf^-2.65/d² in the Stokes \
+         limit, as cpfd's hindrance law per particle) of each solid phase in the liquid, residual slip 1 mm/s, residual fraction 1e-6; \
+         no drag between solid phases"
+            .into(),
+        "MULES extremaCoeff 1 on the phase fractions: with the default local-extrema bounds v1912's limiter chokes each \
+         phase's drift flux in a uniform suspension (the fronts fell 40–45 % slower than the phases' own fluxes)"
             .into(),
         "no granular pressure in v1912 multiphaseEulerFoam: the case's [stress] has no counterpart, the sediment is not held at θcp".into(),
         format!("adaptive Δt (Courant 0.5) up to {} s", num(dt)),
@@ -166,9 +182,8 @@ pub fn export(scene: &Scene, out: &Path, opt: &Options) -> Result<ExportMeta> {
     for name in &phases {
         let _ = write!(
             tp,
-            "    ({name} {LIQUID})\n    {{\n        type blended;\n        {name}\n        {{\n            type WenYu;\n            \
-             residualPhaseFraction 0;\n            residualSlip 0;\n        }}\n        {LIQUID}\n        {{\n            type SchillerNaumann;\n            \
-             residualPhaseFraction 0;\n            residualSlip 0;\n        }}\n        residualPhaseFraction 1e-3;\n        residualSlip 1e-3;\n    }}\n"
+            "    ({name} {LIQUID})\n    {{\n        type GidaspowSchillerNaumann;\n        \
+             residualPhaseFraction 1e-6;\n        residualSlip 1e-3;\n    }}\n"
         );
     }
     tp.push_str(

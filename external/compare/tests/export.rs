@@ -290,3 +290,56 @@ fn two_fluid_runs_the_bimodal_case_for_a_few_steps() {
         assert!((v1 / v0 - 1.0).abs() < 1e-4, "species {s}: {v0} → {v1}");
     }
 }
+
+/// multiphaseEulerFoam settles the Davis bimodal case (`cases/ci_settling_davis.toml`,
+/// 100 s, about 15 s of one core) with both fronts within 5 % of the case's
+/// MLB/Kynch theory (`cpfd::theory`, the reference `cpfd-compare fronts`
+/// fits against; the compass asks interfaces within 5 % of theory). Until
+/// 2026-12-25 the export's drag (`WenYu` inside `blended`, αf² too weak) and
+/// v1912's MULES local-extrema bounds (which choke each phase's drift flux)
+/// gave −31 / −43 %; with this export they are +2.4 / +0.5 % (2026-12-25).
+#[test]
+fn two_fluid_settles_the_davis_case_at_the_theory_speeds() {
+    let scene = load("cases/ci_settling_davis.toml");
+    if !installed("multiphaseEulerFoam") {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let opt = compare::twofluid::Options {
+        end: Some(100.0),
+        write_interval: Some(2.0),
+        ..Default::default()
+    };
+    compare::twofluid::export(&scene, dir.path(), &opt).unwrap();
+    let (ok, log) = sh(
+        dir.path(),
+        "blockMesh > log.blockMesh 2>&1 && multiphaseEulerFoam > log.multiphaseEulerFoam 2>&1 || { tail -30 log.*; false; }",
+    );
+    assert!(ok, "multiphaseEulerFoam failed:\n{log}");
+    let rows = compare::twofluid::profiles(dir.path()).unwrap();
+    let fronts = compare::fronts::fronts_from_profiles(&scene, &rows).unwrap();
+    let cmp = cpfd::theory::scene::compare_fronts(
+        &scene,
+        &fronts.times,
+        &fronts.upper,
+        fronts.lower.as_deref(),
+    )
+    .unwrap();
+    let err = |run: f64, theory: f64| 100.0 * (run / theory - 1.0);
+    let upper = err(cmp.run_upper.speed, cmp.theory_upper.speed);
+    let lower = err(
+        cmp.run_lower.unwrap().speed,
+        cmp.theory_lower.unwrap().speed,
+    );
+    eprintln!(
+        "multiphaseEulerFoam fronts against the theory: upper {upper:+.1} %, lower {lower:+.1} %"
+    );
+    assert!(
+        upper.abs() < 5.0,
+        "upper front {upper:+.1} % from the theory"
+    );
+    assert!(
+        lower.abs() < 5.0,
+        "lower front {lower:+.1} % from the theory"
+    );
+}
