@@ -376,7 +376,7 @@ impl Multigrid {
         {
             let lv = &mut self.levels[l];
             lv.sweep(true);
-            for _ in 1..SWEEPS {
+            for _ in 0..SWEEPS.saturating_sub(1) {
                 lv.sweep(false);
             }
             lv.residual(false);
