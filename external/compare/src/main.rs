@@ -89,6 +89,9 @@ enum Cmd {
         #[arg(long)]
         max_co: Option<f64>,
         /// Two-fluid hopper: the kinetic theory's alphaMax (default the case's θcp).
+        /// MPPICFoam: `constantProperties alphaMax`, the largest particle
+        /// fraction the gas sees (the fluid fraction is floored at 1 −
+        /// alphaMax; default 0.9).
         #[arg(long)]
         alpha_max: Option<f64>,
     },
@@ -203,6 +206,7 @@ fn run(cli: Cli) -> Result<(), String> {
                         end,
                         write_interval,
                         case_file,
+                        alpha_max,
                     },
                 ),
                 Code::Mppic => mppic::export(
@@ -214,6 +218,7 @@ fn run(cli: Cli) -> Result<(), String> {
                         end,
                         write_interval,
                         case_file,
+                        alpha_max,
                     },
                 ),
                 Code::Liggghts if !scene.solids.is_empty() => {

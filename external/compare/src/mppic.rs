@@ -62,7 +62,14 @@ pub struct Options {
     pub write_interval: Option<f64>,
     /// Name of the case file (for the metadata).
     pub case_file: String,
+    /// `constantProperties alphaMax`: the largest particle fraction the
+    /// gas sees (MPPICFoam floors the fluid fraction at 1 − alphaMax);
+    /// default [`ALPHA_MAX`].
+    pub alpha_max: Option<f64>,
 }
+
+/// MPPICFoam's `alphaMax` unless an export asks otherwise (its tutorials' value).
+pub const ALPHA_MAX: f64 = 0.9;
 
 pub fn patch_name(axis: usize, side: usize) -> String {
     format!("{}{}", AXES[axis], if side == 0 { "Low" } else { "High" })
@@ -118,7 +125,7 @@ pub fn export(scene: &Scene, out: &Path, opt: &Options) -> Result<ExportMeta> {
     write_system_constant(scene, fluid, out, control_dict(end, dt, write_interval))?;
     w(
         "constant/kinematicCloudProperties",
-        cloud_properties(scene, opt.packing, &mut notes)?,
+        cloud_properties(scene, opt.packing, opt.alpha_max, &mut notes)?,
     )?;
     w(&format!("0/U.{PHASE}"), u_field(scene, fluid))?;
     w("0/p", p_field(scene, fluid))?;
@@ -456,6 +463,7 @@ fn stress_model(st: &StressSpec) -> String {
 pub(crate) fn cloud_properties(
     scene: &Scene,
     packing: Packing,
+    alpha_max: Option<f64>,
     notes: &mut Vec<String>,
 ) -> Result<String> {
     let mut s = header("dictionary", "constant", "kinematicCloudProperties");
@@ -472,9 +480,20 @@ pub(crate) fn cloud_properties(
     // parcel is read with its own rho.
     let _ = write!(
         s,
-        "constantProperties\n{{\n    rho0            {};\n    alphaMax        0.9;\n}}\n\n",
-        num(scene.species[0].density)
+        "constantProperties\n{{\n    rho0 {};\n    alphaMax {};\n}}\n\n",
+        num(scene.species[0].density),
+        num(alpha_max.unwrap_or(ALPHA_MAX))
     );
+    notes.push(format!(
+        "alphaMax {} (the gas sees a fluid fraction of at least {}{})",
+        num(alpha_max.unwrap_or(ALPHA_MAX)),
+        num(1.0 - alpha_max.unwrap_or(ALPHA_MAX)),
+        if alpha_max.is_some() {
+            "; set by the export's --alpha-max"
+        } else {
+            "; MPPICFoam's tutorial value"
+        }
+    ));
     s.push_str("subModels\n{\n    particleForces\n    {\n        WenYuDrag\n        {\n");
     let _ = write!(
         s,

@@ -24,7 +24,7 @@ use crate::error::{write_file, Error, Result};
 use crate::foam::{self, header, list_body, num, vec3};
 use crate::hopper::{self, HopperMeta};
 use crate::meta::ExportMeta;
-use crate::mppic::{self, Packing, CLOUD, PHASE};
+use crate::mppic::{self, CLOUD, PHASE};
 use crate::scene_util;
 use cpfd::geometry::Geometry;
 use cpfd::grid::Grid;
@@ -253,7 +253,7 @@ fn write_stage(
     end: f64,
     dt: f64,
     write_interval: f64,
-    packing: Packing,
+    opt: &Options,
     notes: &mut Vec<String>,
 ) -> Result<()> {
     let fluid = scene.fluid.as_ref().expect("checked by the caller");
@@ -268,7 +268,7 @@ fn write_stage(
             &format!("startTime       {};", num(start)),
         ),
     )?;
-    let cloud = mppic::cloud_properties(scene, packing, notes)?.replace(
+    let cloud = mppic::cloud_properties(scene, opt.packing, opt.alpha_max, notes)?.replace(
         "        );\n    }\n\n    heatTransferModel",
         &format!(
             "            {WALL_PATCH}\n            {{\n                type rebound;\n                e    {};\n                mu   {};\n            }}\n        );\n    }}\n\n    heatTransferModel",
@@ -467,7 +467,7 @@ pub fn export(scene: &Scene, out: &Path, opt: &Options) -> Result<ExportMeta> {
         hm.gate_time,
         dt,
         hm.gate_time,
-        opt.packing,
+        opt,
         &mut notes,
     )?;
     write_stage(
@@ -478,7 +478,7 @@ pub fn export(scene: &Scene, out: &Path, opt: &Options) -> Result<ExportMeta> {
         end,
         dt,
         wi,
-        opt.packing,
+        opt,
         &mut scratch,
     )?;
 

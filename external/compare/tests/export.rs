@@ -87,6 +87,7 @@ fn mppic_initial_parcels_are_cpfds_own() {
         "beta 3;",
         "eps 1e-7;",
         "type escape;",
+        "alphaMax 0.9;",
     ] {
         assert!(text.contains(key), "kinematicCloudProperties lacks `{key}`");
     }

@@ -8,7 +8,7 @@
 
 use compare::discharge::{self, Series, Spec};
 use compare::hopper::{self, HopperMeta};
-use compare::{foam, liggghts_hopper, mppic_hopper, twofluid_hopper};
+use compare::{foam, liggghts_hopper, mppic, mppic_hopper, twofluid_hopper};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -314,6 +314,48 @@ fn mppic_hopper_export_labels_parcels_with_subset_cells() {
             );
         }
     }
+}
+
+/// `--alpha-max` reaches both stages' `constantProperties alphaMax` (the
+/// default is MPPICFoam's tutorial 0.9) and is said in the export notes.
+#[test]
+fn mppic_hopper_export_takes_the_alpha_max_it_is_given() {
+    let scene = scene();
+    let alpha_max = |dir: &std::path::Path, stage: &str| -> String {
+        let text =
+            std::fs::read_to_string(dir.join(stage).join("constant/kinematicCloudProperties"))
+                .unwrap();
+        let line = text
+            .lines()
+            .find(|l| l.trim_start().starts_with("alphaMax"))
+            .unwrap();
+        line.split_whitespace()
+            .nth(1)
+            .unwrap()
+            .trim_end_matches(';')
+            .to_string()
+    };
+    let dir = tempfile::tempdir().unwrap();
+    mppic_hopper::export(&scene, dir.path(), &Default::default()).unwrap();
+    for stage in ["stage1", "stage2"] {
+        assert_eq!(alpha_max(dir.path(), stage), "0.9", "{stage}");
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let opt = mppic::Options {
+        alpha_max: Some(0.7),
+        ..Default::default()
+    };
+    let meta = mppic_hopper::export(&scene, dir.path(), &opt).unwrap();
+    for stage in ["stage1", "stage2"] {
+        assert_eq!(alpha_max(dir.path(), stage), "0.7", "{stage}");
+    }
+    assert!(
+        meta.notes
+            .iter()
+            .any(|n| n.contains("alphaMax 0.7") && n.contains("--alpha-max")),
+        "{:?}",
+        meta.notes
+    );
 }
 
 #[test]
