@@ -186,7 +186,7 @@ def hopper_section(out, meta, setup):
 
 
 def why_hopper():
-    """A pointer to where cpfd's hopper excess is measured (not from this run)."""
+    """Pointers to where the hopper differences are measured (not from this run)."""
     return [
         "## Why cpfd's hopper rates differ",
         "",
@@ -200,6 +200,15 @@ def why_hopper():
         "with the whole fill (4.6 times the particles of the CI table above, the bin filled to 7.75 cm",
         "instead of the cone alone) it gave 0.0216 kg/s over 0.4–0.9 s (external/README.md), against",
         "0.0208 kg/s over 0.35–0.45 s with the reduced fill.",
+        "",
+        "MPPICFoam's hopper rate is set by a numerical floor, not by the grains (external/README.md,",
+        "*MPPICFoam's low rate*): its explicit packing stress lets the resting bed pack far past close",
+        "pack (914 of 4560 cells above θp 0.8 at the gate time of the CI hopper, 427 at the 0.9 clip of",
+        "`alphaMax`), where the gas drag is ≈ 100× that at θp 0.64. Lowering `alphaMax` from 0.9 to 0.7",
+        "(`--alpha-max 0.7`; nothing else changed) takes the CI hopper from −64 % to +54 % of Beverloo,",
+        "and the same-grains hopper from −18 % to −68 % (a burst at the gate, then the flow stops);",
+        "friction, restitution, limiter and time step move it by at most 6 points. So the cpfd–MPPICFoam",
+        "hopper pairs compare cpfd with a packing model that does not hold close pack.",
         "",
     ]
 

@@ -478,16 +478,18 @@ pub(crate) fn cloud_properties(
     );
     // rho0 only serves injected parcels, of which there are none: every
     // parcel is read with its own rho.
+    let a = alpha_max.unwrap_or(ALPHA_MAX);
     let _ = write!(
         s,
         "constantProperties\n{{\n    rho0 {};\n    alphaMax {};\n}}\n\n",
         num(scene.species[0].density),
-        num(alpha_max.unwrap_or(ALPHA_MAX))
+        num(a)
     );
     notes.push(format!(
         "alphaMax {} (the gas sees a fluid fraction of at least {}{})",
-        num(alpha_max.unwrap_or(ALPHA_MAX)),
-        num(1.0 - alpha_max.unwrap_or(ALPHA_MAX)),
+        num(a),
+        // 1 − a rounded to 12 digits: 0.1, not 0.09999999999999998.
+        num(((1.0 - a) * 1e12).round() / 1e12),
         if alpha_max.is_some() {
             "; set by the export's --alpha-max"
         } else {
