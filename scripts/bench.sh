@@ -11,7 +11,8 @@
 #    cases/bench_settling.toml, cases/ci_hopper_sand.toml; a missing case is
 #    skipped with a notice) run by `cpfd run` with RAYON_NUM_THREADS 1 and 2
 #    under /usr/bin/time -v (peak memory), its summary.json kept;
-# 4. the same setups in MPPICFoam (scripts/run-mppic-settling.sh, which uses
+# 4. the same setups in MPPICFoam (scripts/run-mppic-settling.sh, or
+#    scripts/run-mppic-hopper.sh for a case with solids; both use
 #    `cpfd-compare export --code mppic`: cpfd's own initial parcels, same
 #    cells and end time, Δt = the case's max_dt), installed by
 #    scripts/install-external.sh if missing; a case the exporter refuses is
@@ -137,7 +138,14 @@ for c in "${cases[@]}"; do
     if [ "$mppic_ready" = 1 ]; then
         mdir="$out/mppic/$name"
         rc=0
-        scripts/run-mppic-settling.sh "$c" "$mdir" > "$out/mppic-$name.txt" 2>&1 || rc=$?
+        # A case with solids gets the exporter's hopper setup (a staircase
+        # mesh, two stages around the gate), run by its own script; both
+        # run to the case's end time.
+        if grep -q '^\[\[solid\]\]' "$c"; then
+            scripts/run-mppic-hopper.sh "$c" "$mdir" > "$out/mppic-$name.txt" 2>&1 || rc=$?
+        else
+            scripts/run-mppic-settling.sh "$c" "$mdir" > "$out/mppic-$name.txt" 2>&1 || rc=$?
+        fi
         [ "$rc" -eq 0 ] || notice "MPPICFoam on $name: not run or failed (exit $rc, see mppic-$name.txt)"
     fi
 done

@@ -160,6 +160,22 @@ def mppic_loop(log):
     return ex[-1] - ex[0], len(ex) - 1
 
 
+def mppic_run_loop(d):
+    """mppic_loop of a run folder: its log.MPPICFoam, or the sum over the
+    stages of a hopper run (stage1/, stage2/: each stage's own first-to-last
+    step, so the stage-2 start-up is left out as the stage-1 one is)."""
+    if os.path.exists(os.path.join(d, "log.MPPICFoam")):
+        return mppic_loop(os.path.join(d, "log.MPPICFoam"))
+    stages = sorted(x for x in os.listdir(d) if x.startswith("stage")) if os.path.isdir(d) else []
+    cpu = steps = 0
+    for st in stages:
+        c, n = mppic_loop(os.path.join(d, st, "log.MPPICFoam"))
+        if c is None:
+            return None, None
+        cpu, steps = cpu + c, steps + n
+    return (cpu, steps) if stages else (None, None)
+
+
 def cpfd_case(d):
     s = read_json(os.path.join(d, "run", "summary.json"))
     if not s:
@@ -499,7 +515,14 @@ def main():
       "parcel-step). 'Run' is the CPU time of the whole process (start-up and output "
       "included). 'Time loop' excludes them: for MPPICFoam the `ExecutionTime` (CPU) "
       "between its first and last step, for cpfd the sum of the stage timers without "
-      "output times the process's CPU/wall ratio (the timers are wall clock).")
+      "output times the process's CPU/wall ratio (the timers are wall clock). A case "
+      "with solids (the hopper) runs by `scripts/run-mppic-hopper.sh` instead: its "
+      "staircase mesh keeps the cells outside the solids (so fewer cells than cpfd's "
+      "box) and the parcels in them, in two stages around the gate (both stages' "
+      "processes in 'run', each stage's first-to-last step in 'time loop'); its "
+      "parcel-steps count the initial parcels at every step, those that have left "
+      "through the orifice too, so its rate is overstated and the ratio is a lower "
+      "bound.")
     w("")
     rows = []
     ratios = {}
@@ -510,7 +533,7 @@ def main():
             rows.append([name] + ["not run"] + [""] * 8)
             continue
         np_, steps = rj["parcels"], rj["steps"]
-        lcpu, lsteps = mppic_loop(os.path.join(out, "mppic", name, "log.MPPICFoam"))
+        lcpu, lsteps = mppic_run_loop(os.path.join(out, "mppic", name))
         m_run = np_ * steps / rj["cpu_time_s"] if rj["cpu_time_s"] else None
         m_loop = np_ * lsteps / lcpu if lcpu else None
         c_run = c_loop = None

@@ -19,7 +19,9 @@
 #    cases/ci_hopper_sand.toml to 0.45 s for every code, LIGGGHTS with the
 #    options of run-external-ci.sh (coarse-grain 3, E 1 MPa, cpfd's fill
 #    below 3 cm), compared by external/compare/specs/ci_hopper_sand_crosscheck.toml
-#    (0.35–0.45 s; its header says why not the 0.4–0.9 s window).
+#    (0.35–0.45 s; its header says why not the 0.4–0.9 s window); cpfd
+#    also runs the case with that same fill (its first [[fill]] band only,
+#    1–3 cm: `cpfd-low-fill`), so that one cpfd run has LIGGGHTS' fill.
 #  * full: settling cases/settling_davis.toml (500 s, outputs every 5 s);
 #    hopper to 0.9 s with LIGGGHTS' whole fill, compared by
 #    external/compare/specs/ci_hopper_sand.toml. Not run yet.
@@ -77,6 +79,9 @@ case "$size" in
         hopper_spec="external/compare/specs/ci_hopper_sand_crosscheck.toml"
         liggghts_hopper_opts=(--youngs 1e6 --fill-top 0.03 --end "$hopper_end")
         liggghts_settle_opts=(--particles 1000 --youngs 1e6)
+        # cpfd with LIGGGHTS' fill: ci_hopper_sand's first fill band is
+        # z = 1–3 cm, exactly cpfd's parcels below --fill-top 0.03.
+        low_fill=1
         ;;
     full)
         settle_case="cases/settling_davis.toml"
@@ -85,6 +90,7 @@ case "$size" in
         hopper_spec="external/compare/specs/ci_hopper_sand.toml"
         liggghts_hopper_opts=(--youngs 1e6 --end "$hopper_end")
         liggghts_settle_opts=(--youngs 1e6)
+        low_fill=0
         ;;
     *) echo "--size must be ci or full" >&2; exit 2 ;;
 esac
@@ -116,7 +122,8 @@ note() {
 # case with [time] end = END s (written to OUTDIR/cases/) is run instead.
 # Writes DIR/run.json like the external scripts (cores: summary.json's threads).
 run_cpfd() {
-    local case_file="$root/$1" dir="$2" end="${3:-}" rc=0
+    local case_file="$1" dir="$2" end="${3:-}" rc=0
+    [ "${case_file#/}" != "$case_file" ] || case_file="$root/$case_file"
     if [ -n "$end" ]; then
         mkdir -p "$out/cases"
         local copy
@@ -159,6 +166,15 @@ fi
 echo "== hopper: $hopper_case to $hopper_end s"
 rc=0; run_cpfd "$hopper_case" "$h/cpfd" "$hopper_end" || rc=$?; note "cpfd hopper" "$rc"
 [ "$rc" -ne 0 ] || "$B" discharge-series "$h/cpfd" --case "$root/$hopper_case"
+if [ "$low_fill" = 1 ]; then
+    mkdir -p "$out/cases"
+    low_case="$out/cases/$(basename "$hopper_case" .toml)_low_fill.toml"
+    case_first_fill "$root/$hopper_case" "$low_case.tmp"
+    case_with_end "$low_case.tmp" "$hopper_end" "$low_case"
+    rm -f "$low_case.tmp"
+    rc=0; run_cpfd "$low_case" "$h/cpfd-low-fill" || rc=$?; note "cpfd hopper (LIGGGHTS' fill)" "$rc"
+    [ "$rc" -ne 0 ] || "$B" discharge-series "$h/cpfd-low-fill" --case "$low_case"
+fi
 rc=0; "$here/run-liggghts-hopper.sh" "$root/$hopper_case" "$h/liggghts" "${liggghts_hopper_opts[@]}" || rc=$?
 note "LIGGGHTS hopper" "$rc"
 rc=0; "$here/run-mppic-hopper.sh" "$root/$hopper_case" "$h/mppic" --end "$hopper_end" || rc=$?
@@ -190,7 +206,7 @@ echo "cpfd-compare fronts: exit $fronts_rc"
 # into OUTDIR/NAME.md (and .json, .err); prints and returns its exit code.
 compare_hopper() {
     local dir="$1" spec="$2" name="$3" runs=() rc=0
-    for l in cpfd liggghts mppic two-phase; do
+    for l in cpfd cpfd-low-fill liggghts mppic two-phase; do
         if [ -f "$dir/$l/monitors.csv" ] || [ -f "$dir/$l/discharge.csv" ]; then runs+=(--run "$l=$dir/$l"); fi
     done
     echo "== hopper comparison (cpfd-compare discharge, $spec)"

@@ -38,6 +38,13 @@ def pct(a, b):
     return None if a is None or b is None or b == 0 else 100.0 * (a / b - 1.0)
 
 
+def display(run):
+    """A discharge run's name in the tables: the code's, and the label when
+    it is not the code's own (`cpfd-low-fill`: cpfd with LIGGGHTS' fill)."""
+    name = NAMES.get(run["code"], run["code"])
+    return name if run["label"] == run["code"] else f"{name} (`{run['label']}`)"
+
+
 def run_json(folder):
     return load(Path(folder) / "run.json") or {}
 
@@ -148,7 +155,7 @@ def hopper_section(out, meta, setup):
         f = r["fit"]
         vs = "—" if r["label"] == "cpfd" or cpfd is None else fmt(pct(f["rate"], cpfd["fit"]["rate"]), "+.1f", " %")
         lines.append(
-            f"| {NAMES.get(r['code'], r['code'])} | {fmt(r['particles'], 'd')} | {r['diameter_m'] * 1e6:.1f} | "
+            f"| {display(r)} | {fmt(r['particles'], 'd')} | {r['diameter_m'] * 1e6:.1f} | "
             f"{f['rate']:.5f} | {', '.join(f'{w:.5f}' for w in f['window_rates'])} | {100 * f['spread']:.1f} % | "
             f"{r['beverloo']:.5f} | {100 * r['vs_beverloo']:+.1f} % | {vs} | {fmt(r['wall_s'], '.1f')} | "
             f"{fmt(r['cpu_s'], '.1f')} | {fmt(r['cores'], '.0f')} |"
@@ -180,8 +187,19 @@ def hopper_section(out, meta, setup):
         lines += [
             "At CI size LIGGGHTS holds only cpfd's fill below 3 cm (its particle count above), so its",
             "bin is not filled as the others' are; the spec's header says why and what that costs.",
-            "",
         ]
+        low = next((r for r in rep["runs"] if r["label"] == "cpfd-low-fill"), None)
+        lig = next((r for r in rep["runs"] if r["label"] == "liggghts"), None)
+        if low and lig and cpfd:
+            lf, lg = low["fit"]["rate"], lig["fit"]["rate"]
+            lines += [
+                f"`cpfd-low-fill` is cpfd with that same fill (the case's first fill band, 1–3 cm): it",
+                f"discharges at {lf:.5f} kg/s, {pct(lf, lg):+.1f} % of LIGGGHTS' {lg:.5f} kg/s "
+                f"({100 * low['vs_beverloo']:+.1f} % of Beverloo at its diameter, LIGGGHTS "
+                f"{100 * lig['vs_beverloo']:+.1f} % at its coarse-grained one), where cpfd with the whole fill is "
+                f"{pct(cpfd['fit']['rate'], lg):+.1f} % of LIGGGHTS' rate.",
+            ]
+        lines.append("")
     return lines
 
 

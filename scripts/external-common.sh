@@ -15,6 +15,16 @@ case_with_end() {
     awk -v e="$2" -v by="$(basename "$0")" '/^\[/ { sec = $0 } sec == "[time]" && /^end *=/ { print "end = \"" e " s\"   # " by ": cut from the case'"'"'s end"; next } { print }' \
         "$1" > "$3"
 }
+# case_first_fill CASE OUT: CASE with only its first [[fill]] table (the
+# others, each up to the next table header, dropped) and `_low_fill`
+# appended to its name, written to OUT.
+case_first_fill() {
+    awk -v by="$(basename "$0")" '
+        /^\[/ { infill = ($0 == "[[fill]]"); if (infill) nf++ }
+        infill && nf > 1 { next }
+        /^name *=/ && !named { sub(/" *$/, "_low_fill\""); print $0 "   # " by ": only the first [[fill]] kept"; named = 1; next }
+        { print }' "$1" > "$2"
+}
 # json_num FILE KEY: a number field of a flat JSON file (export.json).
 json_num() {
     sed -n "s/^ *\"$2\": *\([-0-9.eE+]*\),*$/\1/p" "$1" | head -1

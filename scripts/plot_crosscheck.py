@@ -29,6 +29,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 COLOURS = {
     "cpfd": "tab:blue",
+    "cpfd-low-fill": "tab:cyan",
     "mppic": "tab:orange",
     "two-fluid": "tab:green",
     "two-phase": "tab:purple",
@@ -36,6 +37,7 @@ COLOURS = {
 }
 NAMES = {
     "cpfd": "cpfd",
+    "cpfd-low-fill": "cpfd, LIGGGHTS' fill (1–3 cm)",
     "mppic": "MPPICFoam",
     "two-fluid": "multiphaseEulerFoam",
     "two-phase": "twoPhaseEulerFoam",
@@ -67,7 +69,7 @@ def hopper(out, docs, folder, name, case, png):
     rep = json.loads((out / f"{name}.json").read_text()) if (out / f"{name}.json").is_file() else None
     fig, ax = plt.subplots(figsize=(7, 4.5))
     t_end = 0.0
-    for label in ["cpfd", "liggghts", "mppic", "two-phase"]:
+    for label in ["cpfd", "cpfd-low-fill", "liggghts", "mppic", "two-phase"]:
         f = out / folder / label / "discharge.csv"
         if not f.is_file():
             continue
@@ -75,7 +77,7 @@ def hopper(out, docs, folder, name, case, png):
         t = [float(r["time_s"]) for r in rows]
         m = [1e3 * float(r["discharged_mass_kg"]) for r in rows]
         t_end = max(t_end, t[-1])
-        ax.plot(t, m, color=COLOURS[label], label=NAMES[label])
+        ax.plot(t, m, color=COLOURS[label], label=NAMES[label], ls="--" if label == "cpfd-low-fill" else "-")
     t_gate = gate_time(case)
     if rep is not None:
         ax.axvspan(rep["t_start"], rep["t_end"], color="0.9", zorder=0, label="fit window")
@@ -83,7 +85,9 @@ def hopper(out, docs, folder, name, case, png):
         seen = {}
         for r in rep["runs"]:
             key = round(r["diameter_m"] * 1e7)
-            seen.setdefault(key, (r["beverloo"], r["diameter_m"], []))[2].append(NAMES.get(r["code"], r["code"]))
+            who = seen.setdefault(key, (r["beverloo"], r["diameter_m"], []))[2]
+            if NAMES.get(r["code"], r["code"]) not in who:
+                who.append(NAMES.get(r["code"], r["code"]))
         styles = iter(["k--", "k:", "k-."])
         for w, d, who in seen.values():
             ts = [t_gate, max(t_end, t_gate)]
