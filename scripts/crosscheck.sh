@@ -2,13 +2,14 @@
 # The cross-code comparison of issue 6 in one command: cpfd, MPPICFoam,
 # multiphaseEulerFoam (and optionally LIGGGHTS) on the bimodal settling case,
 # cpfd, LIGGGHTS, MPPICFoam and twoPhaseEulerFoam on the hopper; then `cpfd-compare fronts` and
-# `cpfd-compare discharge`, both tables printed, and docs/crosscheck.md with
-# its plots written from this run:
+# `cpfd-compare discharge`, both tables printed, and the report with its
+# plots written from this run: docs/crosscheck.md for `--size full` (the
+# full-size comparison of issue 6), docs/crosscheck-ci.md for the CI size:
 #
 #   scripts/crosscheck.sh [OUTDIR] [--size ci|full] [--liggghts-settling] [--docs DIR]
 #
 # OUTDIR defaults to runs/crosscheck-<size>. --docs defaults to docs/ (the
-# markdown and the two png files go there). Needs the external codes
+# markdown and its png files go there, named after it). Needs the external codes
 # (scripts/install-external.sh) and a Python with matplotlib ($PYTHON,
 # default .venv/bin/python).
 #
@@ -246,7 +247,8 @@ cat > "$out/crosscheck.json" <<JSON
 }
 JSON
 
-echo "== plots and $docs/crosscheck.md"
+if [ "$size" = full ]; then report="crosscheck"; else report="crosscheck-ci"; fi
+echo "== plots and $docs/$report.md"
 "$py" "$here/plot_crosscheck.py" "$out" "$docs" || note "plot_crosscheck.py" $?
 "$py" "$here/crosscheck_report.py" "$out" "$docs" || note "crosscheck_report.py" $?
 

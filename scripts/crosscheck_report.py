@@ -1,4 +1,5 @@
-"""Writes DOCDIR/crosscheck.md from a scripts/crosscheck.sh run folder:
+"""Writes DOCDIR/crosscheck.md (a `--size full` run) or DOCDIR/crosscheck-ci.md
+(the CI size) from a scripts/crosscheck.sh run folder:
 
     python scripts/crosscheck_report.py OUTDIR DOCDIR
 
@@ -109,29 +110,47 @@ def settling_section(out, meta):
             )
         lines.append("")
     lines += [
-        "![interface heights of every code and the theory](crosscheck_settling.png)",
+        f"![interface heights of every code and the theory]({doc_base(meta)}_settling.png)",
         "",
         f"`cpfd-compare fronts` exit code: {meta['fronts_exit_code']}.",
         "",
     ]
     if not meta.get("liggghts_settling"):
+        # The simulated time of cpfd's settling run (the case's end, or the
+        # script's --end).
+        summary = out / "settling" / "cpfd" / "summary.json"
+        end = json.loads(summary.read_text()).get("simulated_time") if summary.is_file() else None
+        span = f"{sci(end / 3e-6)} DEM steps for {end:g} s" if end else "millions of DEM steps"
         lines += [
             "LIGGGHTS is not in this comparison: with the Davis liquid (66.7 mPa s) its time step is",
-            "limited to ≈ 3 µs (0.2 × the Rayleigh time of a 125 µm bead at E 1 MPa), 3·10⁷ DEM steps for",
-            "100 s, which this run did not afford (`scripts/crosscheck.sh --liggghts-settling` adds it).",
+            f"limited to ≈ 3 µs (0.2 × the Rayleigh time of a 125 µm bead at E 1 MPa), {span},",
+            "which this run did not afford (`scripts/crosscheck.sh --liggghts-settling` adds it).",
             "",
         ]
     return lines
 
 
+def sci(x):
+    """`x` as one significant digit times a power of ten, `3·10⁷`."""
+    mant, exp = f"{x:.0e}".split("e")
+    sup = str(int(exp)).translate(str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹"))
+    return f"{mant}·10{sup}"
+
+
+def doc_base(meta):
+    """The report's file stem: `crosscheck` for the full-size run (issue 6's
+    docs/crosscheck.md), `crosscheck-ci` for the CI size; the plots share it."""
+    return "crosscheck" if meta.get("size") == "full" else "crosscheck-ci"
+
+
 def hoppers(meta):
     """The hopper setups of the run: (title, folder, report name, case, spec, exit code, png)."""
     out = [(f"Hopper: `{meta['hopper_case']}` to {meta['hopper_end_s']} s", "hopper", "discharge",
-            meta["hopper_case"], meta["hopper_spec"], meta["discharge_exit_code"], "crosscheck_hopper.png")]
+            meta["hopper_case"], meta["hopper_spec"], meta["discharge_exit_code"], f"{doc_base(meta)}_hopper.png")]
     if "grains_case" in meta:
         out.append((f"Hopper, the same grains in every code: `{meta['grains_case']}` to {meta['grains_end_s']} s",
                     "hopper-grains", "discharge-grains", meta["grains_case"], meta["grains_spec"],
-                    meta["grains_exit_code"], "crosscheck_hopper_grains.png"))
+                    meta["grains_exit_code"], f"{doc_base(meta)}_hopper_grains.png"))
     return out
 
 
@@ -282,7 +301,7 @@ def main():
         if p.is_file():
             text = [ln for ln in p.read_text().splitlines() if not ln.startswith("wrote ")]
             lines += [f"`{name}`:", ""] + text + [""]
-    (docs / "crosscheck.md").write_text("\n".join(lines).rstrip() + "\n")
+    (docs / f"{doc_base(meta)}.md").write_text("\n".join(lines).rstrip() + "\n")
 
 
 if __name__ == "__main__":

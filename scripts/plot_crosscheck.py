@@ -2,15 +2,18 @@
 
     python scripts/plot_crosscheck.py OUTDIR DOCDIR
 
-* DOCDIR/crosscheck_hopper.png: the discharged mass against time of every
+(file stem STEM: `crosscheck` for a `--size full` run, `crosscheck-ci` for
+the CI size, as the report's)
+
+* DOCDIR/STEM_hopper.png: the discharged mass against time of every
   hopper run (OUTDIR/hopper/<label>/discharge.csv, written by
   `cpfd-compare discharge-series`: the mass below the discharge plane by the
   rule all codes share), with Beverloo's rate (OUTDIR/discharge.json, at each
   code's own diameter) drawn as a line starting at the gate opening time of
   the case (a solid's `remove_at`) with zero mass, and the fit window shaded;
-  DOCDIR/crosscheck_hopper_grains.png the same for the same-grains hopper
+  DOCDIR/STEM_hopper_grains.png the same for the same-grains hopper
   (OUTDIR/hopper-grains/, OUTDIR/discharge-grains.json), when it ran.
-* DOCDIR/crosscheck_settling.png: the interface heights against time of
+* DOCDIR/STEM_settling.png: the interface heights against time of
   every settling run and of the MLB/Kynch theory, as `cpfd-compare fronts
   --series` wrote them (OUTDIR/fronts-series.csv): the heights come from the
   crate's own detection, not from a second implementation here.
@@ -109,6 +112,11 @@ def hopper(out, docs, folder, name, case, png):
     plt.close(fig)
 
 
+def doc_base(meta):
+    """The file stem the report uses (crosscheck_report.doc_base)."""
+    return "crosscheck" if meta.get("size") == "full" else "crosscheck-ci"
+
+
 def settling(out, docs, meta):
     f = out / "fronts-series.csv"
     if not f.is_file():
@@ -131,7 +139,7 @@ def settling(out, docs, meta):
     ax.set_title(f"{meta['settling_case']}: upper (—) and lower (- -) interfaces")
     ax.legend(fontsize=7, ncol=2)
     fig.tight_layout()
-    fig.savefig(docs / "crosscheck_settling.png", dpi=120)
+    fig.savefig(docs / f"{doc_base(meta)}_settling.png", dpi=120)
     plt.close(fig)
 
 
@@ -141,10 +149,10 @@ def main():
     meta.setdefault("root", str(Path(__file__).resolve().parent.parent))
     docs.mkdir(parents=True, exist_ok=True)
     root = Path(meta["root"])
-    hopper(out, docs, "hopper", "discharge", root / meta["hopper_case"], "crosscheck_hopper.png")
+    hopper(out, docs, "hopper", "discharge", root / meta["hopper_case"], f"{doc_base(meta)}_hopper.png")
     if "grains_case" in meta:
         hopper(out, docs, "hopper-grains", "discharge-grains", root / meta["grains_case"],
-               "crosscheck_hopper_grains.png")
+               f"{doc_base(meta)}_hopper_grains.png")
     settling(out, docs, meta)
 
 
