@@ -25,7 +25,9 @@
 #    1–3 cm: `cpfd-low-fill`), so that one cpfd run has LIGGGHTS' fill.
 #  * full: settling cases/settling_davis.toml (500 s, outputs every 5 s);
 #    hopper to 0.9 s with LIGGGHTS' whole fill, compared by
-#    external/compare/specs/ci_hopper_sand.toml. Not run yet.
+#    external/compare/specs/ci_hopper_sand.toml. Run once (2026-12-25 at
+#    fe6eeef, one core per code beside other work: 2 h 24 min in all,
+#    MPPICFoam's 500 s settling 46 min and LIGGGHTS' two hoppers 72 min of it).
 #
 # Both sizes add the hopper with the same grains in every code:
 # cases/ci_hopper_coarse_sand.toml (the same bin with a 0.6–1.8 mm sand, so

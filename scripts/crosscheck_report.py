@@ -222,21 +222,38 @@ def hopper_section(out, meta, setup):
     return lines
 
 
-def why_hopper():
+def why_hopper(out, meta):
     """Pointers to where the hopper differences are measured (not from this run)."""
-    return [
+    full = meta["size"] == "full"
+    lines = [
         "## Why cpfd's hopper rates differ",
         "",
-        "Not measured by this run (but for the reduced-fill LIGGGHTS rate in the table above): the evidence is in",
+        ("Not measured by this run: the evidence is in" if full else
+         "Not measured by this run (but for the reduced-fill LIGGGHTS rate in the table above): the evidence is in"),
         "[docs/validation/hopper.md](validation/hopper.md) (*The fill height and the full-size case*).",
         "cpfd's particle stress carries the whole weight of the fill, and more, down to the orifice",
         "(at rest 1.3–1.4 × the sand's weight, where Janssen's wall friction leaves 0.3–0.5 of it), so",
         "its rate grows with the fill height as a liquid's does (the CI bin with its fill raised from",
         "1.7 to 4.9 bin diameters discharges 87 % faster), and the grain size does not enter it",
-        "(Beverloo's `k d`; the same-grains hopper above). LIGGGHTS' rate hardly depends on its fill:",
-        "with the whole fill (4.6 times the particles of the CI table above, the bin filled to 7.75 cm",
-        "instead of the cone alone) it gave 0.0216 kg/s over 0.4–0.9 s (external/README.md), against",
-        "0.0208 kg/s over 0.35–0.45 s with the reduced fill.",
+        "(Beverloo's `k d`; the same-grains hopper above).",
+    ]
+    rep = load(out / "discharge.json")
+    lig = next((r for r in rep["runs"] if r["label"] == "liggghts"), None) if rep else None
+    if full and lig:
+        lines += [
+            "LIGGGHTS' rate hardly depends on its fill: with the whole fill (the table above) it gives",
+            f"{lig['fit']['rate']:.4f} kg/s over {rep['t_start']}–{rep['t_end']} s, against 0.0208 kg/s over",
+            "0.35–0.45 s with only the cone filled (4.6 times fewer particles: the CI size,",
+            "[docs/crosscheck-ci.md](crosscheck-ci.md)).",
+        ]
+    else:
+        lines += [
+            "LIGGGHTS' rate hardly depends on its fill:",
+            "with the whole fill (4.6 times the particles of the CI table above, the bin filled to 7.75 cm",
+            "instead of the cone alone) it gave 0.0216 kg/s over 0.4–0.9 s (external/README.md), against",
+            "0.0208 kg/s over 0.35–0.45 s with the reduced fill.",
+        ]
+    lines += [
         "",
         "MPPICFoam's hopper rate is set by a numerical floor, not by the grains (external/README.md,",
         "*MPPICFoam's low rate*): its explicit packing stress lets the resting bed pack far past close",
@@ -248,6 +265,7 @@ def why_hopper():
         "hopper pairs compare cpfd with a packing model that does not hold close pack.",
         "",
     ]
+    return lines
 
 
 def differences(out):
@@ -293,7 +311,7 @@ def main():
     lines += settling_section(out, meta)
     for setup in hoppers(meta):
         lines += hopper_section(out, meta, setup)
-    lines += why_hopper()
+    lines += why_hopper(out, meta)
     lines += differences(out)
     lines += ["## The tables as the comparison printed them", ""]
     for name in ["fronts.md", "discharge.md", "discharge-grains.md"]:
