@@ -249,8 +249,7 @@ cat > "$out/crosscheck.json" <<JSON
 }
 JSON
 
-if [ "$size" = full ]; then report="crosscheck"; else report="crosscheck-ci"; fi
-echo "== plots and $docs/$report.md"
+echo "== plots and the report in $docs (crosscheck_report.py names it after the size)"
 "$py" "$here/plot_crosscheck.py" "$out" "$docs" || note "plot_crosscheck.py" $?
 "$py" "$here/crosscheck_report.py" "$out" "$docs" || note "crosscheck_report.py" $?
 

@@ -251,7 +251,8 @@ def why_hopper(out, meta):
             "LIGGGHTS' rate hardly depends on its fill:",
             "with the whole fill (4.6 times the particles of the CI table above, the bin filled to 7.75 cm",
             "instead of the cone alone) it gave 0.0216 kg/s over 0.4–0.9 s (external/README.md), against",
-            "0.0208 kg/s over 0.35–0.45 s with the reduced fill.",
+            (f"{lig['fit']['rate']:.4f} kg/s over {rep['t_start']}–{rep['t_end']} s with the reduced fill (this run)."
+             if lig else "its rate with the reduced fill in the table above."),
         ]
     lines += [
         "",

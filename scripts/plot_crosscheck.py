@@ -29,6 +29,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+from crosscheck_report import doc_base  # noqa: E402  (the report's file stem, one rule)
 
 COLOURS = {
     "cpfd": "tab:blue",
@@ -110,11 +111,6 @@ def hopper(out, docs, folder, name, case, png):
     fig.tight_layout()
     fig.savefig(docs / png, dpi=120)
     plt.close(fig)
-
-
-def doc_base(meta):
-    """The file stem the report uses (crosscheck_report.doc_base)."""
-    return "crosscheck" if meta.get("size") == "full" else "crosscheck-ci"
 
 
 def settling(out, docs, meta):
